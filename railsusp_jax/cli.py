@@ -300,6 +300,47 @@ def jax_devices(n):
     return devs[:n]
 
 
+def cmd_optimize(args) -> int:
+    from .codesign import default_validation, run, summary_text
+    from .track import resolve_track
+
+    p = _vehicle(args)
+    names = [n.strip() for n in args.tracks.split(",") if n.strip()]
+    if not names:
+        raise ValueError("--tracks: give at least one track (bundled name or CSV path)")
+    tracks = [resolve_track(n) for n in names]
+    if args.validate is None:
+        vnames = default_validation(names)
+    elif args.validate.strip().lower() == "none":
+        vnames = []
+    else:
+        vnames = [n.strip() for n in args.validate.split(",") if n.strip()]
+    validate = [resolve_track(n) for n in vnames]
+    act = load_config(args.config)["actuator"] if args.config else None
+    vary = args.vary
+
+    def progress(e):
+        if not args.quiet:
+            print(f"  iter {e['iteration']:3d}: objective {e['objective']:.6f}, max violation "
+                  f"{e['max_violation']:.2e} ({e['seconds']:.1f} s)", file=sys.stderr, flush=True)
+
+    try:
+        res = run(tracks, p, actuator_model=args.actuator, eta=args.eta, mu=args.mu, vary=vary, bounds=args.bounds,
+                  objective=args.objective, budget=args.budget, method=args.method, maxiter=args.maxiter,
+                  validate=validate, out=args.out, resume=args.resume, progress=progress, actuator=act)
+    except KeyboardInterrupt:
+        where = f"; resume with --resume --out {args.out}" if args.out else " (no --out: nothing saved)"
+        print(f"railsusp: optimize interrupted{where}", file=sys.stderr)
+        return 130
+    except (RuntimeError, FloatingPointError) as exc:
+        print(f"railsusp: error: {exc}", file=sys.stderr)
+        return 3
+    for t in tracks:
+        res["per_track"][t.name]["track"] = _track_meta(t)
+    _emit(res, args.json, summary_text(res))
+    return 0
+
+
 def cmd_reproduce(args) -> int:
     from .reproduce import main as reproduce_main
 
@@ -406,6 +447,31 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--out", help="folder for sweep.json, sweep.csv, sweep.png")
     w.add_argument("--json", action="store_true")
     w.set_defaults(func=cmd_sweep)
+
+    o = sub.add_parser("optimize", help="constrained co-design: best ride at W <= 0 over gains and actuator")
+    o.add_argument("--tracks", default="section1", help="comma-separated bundled names or CSV paths")
+    o.add_argument("--actuator", default="ideal", choices=["ideal", "eq17", "electromechanical"],
+                   help="ideal (eq 14 with eta, mu), eq17 (ideal force, copper losses f^2/c_eq), electromechanical")
+    o.add_argument("--eta", type=float, default=0.35, help="actuator loss coefficient eta (ideal actuator)")
+    o.add_argument("--mu", type=float, default=0.0, help="storage loss coefficient mu")
+    o.add_argument("--vary", default="rho",
+                   help="free design variables: rho (rho1..rho4), rho13 (rho1 = rho3), rho1..rho4, k_t, n, r_arm, "
+                        "K_p, K_i, c_eq, pi (K_p,K_i), actuator (k_t,n,r_arm)")
+    o.add_argument("--bounds", default=None, help="NAME=LO:HI,... (raw units) overriding the default bounds")
+    o.add_argument("--objective", default="yca", help="ride index or weighted sum, e.g. yca or yca:1,psic:0.5")
+    o.add_argument("--budget", type=float, default=0.0, help="energy budget: W <= BUDGET J on every track")
+    o.add_argument("--method", default="SLSQP", choices=["SLSQP", "trust-constr", "auglag"])
+    o.add_argument("--maxiter", type=int, default=200)
+    o.add_argument("--validate", default=None,
+                   help="tracks not used in the optimisation to check the optimum on (default: the other bundled "
+                        "tracks; 'none' to skip)")
+    o.add_argument("--speed", type=float)
+    o.add_argument("--config", help="TOML with [vehicle] and [actuator] tables")
+    o.add_argument("--out", help="folder for optimize.json, checkpoint.json, history.csv, convergence.png")
+    o.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.json")
+    o.add_argument("--quiet", action="store_true", help="no per-iteration progress on stderr")
+    o.add_argument("--json", action="store_true")
+    o.set_defaults(func=cmd_optimize)
 
     r = sub.add_parser("reproduce", help="regenerate the paper's tables and figures")
     r.add_argument("--out", default="reproduce_out")

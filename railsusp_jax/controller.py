@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .lqr import check_riccati, care
+from .lqr import check_riccati, care, lqr_gain
 from .params import VehicleParams
 from .system import active_plant, closed_loop_system
 
@@ -34,11 +34,12 @@ def lqr_weights(p: VehicleParams, rho):
     return A, B, sym(C.T @ Q1 @ C), sym(D.T @ Q1 @ D + R1), C.T @ Q1 @ D
 
 
-def design_gain(p: VehicleParams, rho) -> jnp.ndarray:
-    """K (2 x 34) for u = -K x; differentiable in rho and in every vehicle parameter."""
-    A, B, Q, R, N = lqr_weights(p, rho)
-    X = care(A, B, Q, R, N)
-    return jnp.linalg.solve(R, B.T @ X + N.T)
+def design_gain(p: VehicleParams, rho, forward_mode: bool = False) -> jnp.ndarray:
+    """K (2 x 34) for u = -K x; differentiable in rho and in every vehicle parameter.
+
+    ``forward_mode=True`` uses the Riccati JVP rule (for ``jax.jacfwd``/``jax.jvp``)
+    instead of its VJP (``jax.grad``/``jax.jacrev``)."""
+    return lqr_gain(*lqr_weights(p, rho), forward_mode=forward_mode)
 
 
 design_gain_jit = jax.jit(design_gain)

@@ -19,6 +19,9 @@ and cotangent Xbar, solve the adjoint Lyapunov equation
 A_cl L + L A_cl' = -sym(Xbar); then
 Abar = 2 X L, Bbar = -2 X L K', Nbar = -2 L K', Rbar = K L K', Qbar = L.
 
+:func:`care_jvp` is the same solve with a JVP rule (the tangent Lyapunov
+equation) for forward-mode Jacobians.
+
 Checks (``check=True`` in :func:`lqr`, host side): [[Q, N], [N', R]] must be
 positive semi-definite with R > 0, the residual below ``tol`` and the closed loop
 stable (which fails for a non-stabilisable pair); otherwise
@@ -115,14 +118,37 @@ def _care_bwd(res, Xbar):
 care.defvjp(_care_fwd, _care_bwd)
 
 
+@jax.custom_jvp
+def care_jvp(A, B, Q, R, N):
+    """:func:`care` with a forward-mode (JVP) rule instead of the VJP: for ``jax.jacfwd``.
+
+    Tangent of the CARE: A_cl' dX + dX A_cl = -sym(M) with
+    M = dA'X + X dA - X dB K - K'dB'X - dN K - K'dN' + K'dR K + dQ.
+    Used where few design variables meet many outputs (the optimiser's Jacobians).
+    """
+    return _solve_forward(A, B, Q, R, N)
+
+
+@care_jvp.defjvp
+def _care_jvp_rule(primals, tangents):
+    A, B, Q, R, N = primals
+    dA, dB, dQ, dR, dN = tangents
+    X = _solve_forward(A, B, Q, R, N)
+    K = jnp.linalg.solve(R, B.T @ X + N.T)
+    Acl = A - B @ K
+    M = (dA.T @ X + X @ dA - X @ dB @ K - K.T @ dB.T @ X - dN @ K - K.T @ dN.T + K.T @ dR @ K + dQ)
+    dX = jax.scipy.linalg.solve_sylvester(Acl.T, Acl, -_sym(M))
+    return X, _sym(dX)
+
+
 def _default_N(B, N):
     return jnp.zeros((B.shape[0], B.shape[1])) if N is None else N
 
 
-def lqr_gain(A, B, Q, R, N=None):
-    """K = R^{-1}(B'X + N') for u = -K x (jit/grad/vmap friendly)."""
+def lqr_gain(A, B, Q, R, N=None, forward_mode: bool = False):
+    """K = R^{-1}(B'X + N') for u = -K x (jit/grad/vmap friendly; ``forward_mode`` for jacfwd)."""
     N = _default_N(B, N)
-    X = care(A, B, Q, R, N)
+    X = (care_jvp if forward_mode else care)(A, B, Q, R, N)
     return jnp.linalg.solve(R, B.T @ X + N.T)
 
 

@@ -1,83 +1,223 @@
-"""Constrained LQR-weight design at zero net energy (first part of the co-design optimiser, issue #5).
+"""Constrained co-design by scipy (SLSQP / trust-constr) with exact, jitted JAX derivatives.
 
-Problem (ideal actuator, eq 14 with a softplus of width 0.01 W for smooth gradients):
+    minimise   ride objective (y_ca by default, mean over tracks)     over x (design.py)
+    subject to c(x) <= 0   (problem.py: W <= budget per track, strokes, motor limits, stability)
+               bounds on x (log coordinates)
 
-    minimise   RMS y_ca (mm/s^2)                           over x = log(rho1 = rho3, rho2, rho4)
-    subject to W(x) <= 0 on every given track (self-powered; an inequality: surplus is kept)
-               max secondary deflection <= 60 mm, max primary deflection <= 10 mm
-               bounds on x
+Values and the Jacobian come from one compiled forward-mode pass per design variable
+(:meth:`Problem.jacobian`; the Riccati solution enters through its implicit JVP).
+Every iteration can be checkpointed (``checkpoint``: a JSON file written atomically) and
+a run resumed from it: scipy's quasi-Newton state is not serialisable, so a resumed run
+restarts the solver at the last iterate and keeps the history; it converges to the same
+optimum (tests/test_optimize.py).
 
-solved with scipy's SLSQP fed by jitted JAX values and exact Jacobians (Riccati
-implicit derivative through the simulation). Returned with the constraint values, the
-SLSQP multipliers and a KKT residual. Not yet here (issue #5): actuator parameters, the
-electromechanical model, the optax augmented-Lagrangian solver, design maps, CLI.
+The result carries the solver's multipliers (SLSQP) and multipliers fitted by
+non-negative least squares on the active set, and the KKT residual
+|grad f + sum lambda_i grad c_i| (projected on the bounds) / |grad f|.
 """
 
 from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import scipy.optimize
 
-from .controller import K_O_RHO
+from .design import DesignSpace
+from .fileio import save_json
 from .params import VehicleParams
-from .sensitivity import default_theta, ride_and_energy
+from .problem import ENERGY_SCALE_J, Problem
 
-BOUNDS_RHO = ((1e-3, 1.0), (1e-2, 10.0), (1e-12, 1e-9))
-ENERGY_SCALE_J = 10.0
-
-
-def _rho(x):
-    r = jnp.exp(x)
-    return r[0], r[1], r[0], r[2]
+ACTIVE_TOL = 1e-5
 
 
-def problem(p: VehicleParams, tracks, eta=0.35, mu=0.0, smooth_width=0.01):
-    """Jitted (values, Jacobian) of [objective, constraints...] with constraints >= 0 feasible."""
-
-    def vec(x):
-        r1, r2, r3, r4 = _rho(x)
-        outs = []
-        for t in tracks:
-            th = default_theta(eta=eta, mu=mu, speed=float(p.speed))
-            th.update(rho1=r1, rho2=r2, rho3=r3, rho4=r4)
-            outs.append(ride_and_energy(th, p, t, smooth_width))
-        obj = jnp.mean(jnp.stack([o["yca"] for o in outs])) * 1e3
-        cons = [-o["W"] / ENERGY_SCALE_J for o in outs]
-        cons += [(0.060 - o["secondary_max"]) * 1e3 / 60.0 for o in outs]
-        cons += [(0.010 - o["primary_max"]) * 1e3 / 10.0 for o in outs]
-        return jnp.concatenate([obj[None], jnp.stack(cons)])
-
-    return jax.jit(vec), jax.jit(jax.jacrev(vec))
+class OptimizationError(RuntimeError):
+    """The optimiser failed (no convergence, NaN, infeasible); the message says where."""
 
 
+class _Evaluator:
+    """Jitted (vector, Jacobian) with a one-entry cache (scipy asks for f, c, grads separately)."""
+
+    def __init__(self, problem: Problem, eta, mu, budget):
+        self.problem, self.eta, self.mu, self.budget = problem, float(eta), float(mu), float(budget)
+        self._jac = jax.jit(lambda x, e, m, b: problem.jacobian(x, e, m, b))
+        self._key, self._val = None, None
+        self.calls = 0
+
+    def __call__(self, x):
+        key = np.asarray(x, dtype=float).tobytes()
+        if key != self._key:
+            v, J = self._jac(jnp.asarray(x, dtype=jnp.float64), self.eta, self.mu, self.budget)
+            v, J = np.asarray(v), np.asarray(J)
+            if not (np.all(np.isfinite(v)) and np.all(np.isfinite(J))):
+                design = self.problem.space.describe(x, self.problem.actuator_model)
+                raise FloatingPointError(f"non-finite objective/constraint/gradient at design {design}")
+            self._key, self._val = key, (v, J)
+            self.calls += 1
+        return self._val
+
+
+def signature(problem: Problem, eta, mu, budget, method) -> dict:
+    """What a checkpoint must match to be resumed."""
+    return {"tracks": problem.track_names, "actuator_model": problem.actuator_model, "vary": list(problem.space.names),
+            "bounds": [list(b) for b in problem.space.bounds], "eta": float(eta), "mu": float(mu),
+            "budget_J": float(budget), "objective": [list(o) for o in problem.objective], "method": method,
+            "limits": problem.limits.__dict__, "speed_m_s": float(problem.p.speed)}
+
+
+def load_checkpoint(path, sig: dict) -> dict:
+    path = Path(path)
+    try:
+        ck = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise ValueError(f"{path}: cannot read checkpoint ({e})") from None
+    if ck.get("signature") != sig:
+        diff = sorted(k for k in sig if ck.get("signature", {}).get(k) != sig[k])
+        raise ValueError(f"{path}: checkpoint is of a different problem (differs in {diff}); "
+                         "use a fresh --out or drop --resume")
+    return ck
+
+
+def solve(problem: Problem, eta=0.35, mu=0.0, budget=0.0, x0=None, method="SLSQP", maxiter=200, tol=1e-10,
+          checkpoint=None, resume=False, progress=None) -> dict:
+    """Optimise; returns a dict with ``x``, ``design``, ``objective``, ``c``, multipliers, history."""
+    space = problem.space
+    ev = _Evaluator(problem, eta, mu, budget)
+    sig = signature(problem, eta, mu, budget, method)
+    history: list[dict] = []
+    if resume:
+        if checkpoint is None or not Path(checkpoint).exists():
+            raise ValueError(f"--resume: no checkpoint at {checkpoint}")
+        ck = load_checkpoint(checkpoint, sig)
+        history = ck["history"]
+        x0 = np.asarray(ck["x"])
+    x0 = space.x0() if x0 is None else np.asarray(x0, dtype=float)
+    lo, hi = space.log_bounds()
+    t0 = time.time()
+
+    def record(x, final=False):
+        v, _ = ev(x)
+        entry = {"iteration": len(history), "objective": float(v[0]), "max_violation": float(max(0.0, v[1:].max())),
+                 "x": [float(t) for t in x], "design": space.describe(x, problem.actuator_model),
+                 "evaluations": ev.calls, "seconds": time.time() - t0}
+        history.append(entry)
+        if checkpoint is not None:
+            save_json(checkpoint, {"signature": sig, "x": entry["x"], "history": history, "finished": final})
+        if progress is not None:
+            progress(entry)
+
+    if not history:
+        record(x0)
+
+    def cb(intermediate_result):
+        record(np.asarray(intermediate_result.x))
+
+    fun = lambda x: ev(x)[0][0]  # noqa: E731
+    jac = lambda x: ev(x)[1][0]  # noqa: E731
+    if method == "SLSQP":
+        cons = [{"type": "ineq", "fun": lambda x: -ev(x)[0][1:], "jac": lambda x: -ev(x)[1][1:]}]
+        res = scipy.optimize.minimize(fun, x0, jac=jac, method="SLSQP", bounds=list(zip(lo, hi)),
+                                      constraints=cons, callback=cb, options={"ftol": tol, "maxiter": maxiter})
+        solver_lam = np.asarray(getattr(res, "multipliers", np.full(len(ev(res.x)[0]) - 1, np.nan)), dtype=float)
+    elif method == "trust-constr":
+        nlc = scipy.optimize.NonlinearConstraint(lambda x: ev(x)[0][1:], -np.inf, 0.0, jac=lambda x: ev(x)[1][1:],
+                                                 hess=scipy.optimize.BFGS())
+        res = scipy.optimize.minimize(fun, x0, jac=jac, hess=scipy.optimize.BFGS(), method="trust-constr",
+                                      bounds=scipy.optimize.Bounds(lo, hi), constraints=[nlc], callback=cb,
+                                      options={"gtol": tol, "xtol": tol, "maxiter": maxiter})
+        solver_lam = np.abs(np.asarray(res.v[0], dtype=float))
+    else:
+        raise ValueError(f"unknown method {method!r}; expected 'SLSQP' or 'trust-constr' (or use auglag.solve)")
+    x = np.asarray(res.x)
+    record(x, final=True)
+    v, J = ev(x)
+    out = finish(problem, x, v, J, eta, mu, budget)
+    out.update(method=method, success=bool(res.success), message=str(res.message), iterations=int(res.nit),
+               solver_multipliers=solver_lam, history=history, evaluations=ev.calls)
+    if not res.success and not (out["max_violation"] < 1e-6 and out["kkt_residual"] < 1e-4):
+        raise OptimizationError(f"{method} did not converge: {res.message} (objective {out['objective']:.6g}, "
+                                f"max violation {out['max_violation']:.3g}, KKT residual {out['kkt_residual']:.3g}); "
+                                f"last design {out['design']}")
+    return out
+
+
+def fitted_multipliers(x, J, c, lo, hi, active_tol=ACTIVE_TOL):
+    """lambda >= 0 on the active constraints minimising |grad f + J_c' lambda| (projected on bounds)."""
+    gf, G = J[0], J[1:]
+    active = c > -active_tol
+    free = ~((x <= lo + 1e-9) | (x >= hi - 1e-9))
+    lam = np.zeros(len(c))
+    if active.any() and free.any():
+        sol, _ = scipy.optimize.nnls(G[active][:, free].T, -gf[free])
+        lam[active] = sol
+    r = gf + G.T @ lam
+    # bounds: at a lower bound grad L >= 0 is stationary, at an upper bound <= 0
+    r = np.where(x <= lo + 1e-9, np.minimum(r, 0.0), r)
+    r = np.where(x >= hi - 1e-9, np.maximum(r, 0.0), r)
+    return lam, float(np.linalg.norm(r) / max(np.linalg.norm(gf), 1e-300))
+
+
+def kkt_residual(result: dict, multipliers=None) -> float:
+    """Projected |grad f + sum lambda_i grad c_i| / |grad f| at the optimum for given multipliers."""
+    x, J = np.asarray(result["x"]), np.asarray(result["jacobian"])
+    lam = result["multipliers"] if multipliers is None else np.asarray(multipliers)
+    lo, hi = result["log_bounds"]
+    r = J[0] + J[1:].T @ lam
+    r = np.where(x <= lo + 1e-9, np.minimum(r, 0.0), r)
+    r = np.where(x >= hi - 1e-9, np.maximum(r, 0.0), r)
+    return float(np.linalg.norm(r) / np.linalg.norm(J[0]))
+
+
+def finish(problem: Problem, x, v, J, eta, mu, budget) -> dict:
+    """Everything the CLI and the tests need about a point x."""
+    lo, hi = problem.space.log_bounds()
+    c = v[1:]
+    lam, kkt = fitted_multipliers(x, J, c, lo, hi)
+    names = problem.constraint_names()
+    return {
+        "x": np.asarray(x), "design": problem.space.describe(x, problem.actuator_model),
+        "objective": float(v[0]), "c": c, "constraint_names": names, "jacobian": J,
+        "multipliers": lam, "kkt_residual": kkt, "max_violation": float(max(0.0, c.max())),
+        "active": [n for n, ci in zip(names, c) if ci > -ACTIVE_TOL],
+        "at_bounds": [n for n, xi, a, b in zip(problem.space.names, x, lo, hi) if xi <= a + 1e-9 or xi >= b - 1e-9],
+        "log_bounds": (lo, hi), "eta": float(eta), "mu": float(mu), "budget_J": float(budget),
+    }
+
+
+def constraints_json(result: dict) -> dict:
+    """JSON 'constraints': normalised value c (<= 0 feasible), multiplier, active flag per constraint."""
+    lam_s = result.get("solver_multipliers")
+    out = {}
+    for i, n in enumerate(result["constraint_names"]):
+        d = {"c": float(result["c"][i]), "multiplier": float(result["multipliers"][i]),
+             "active": n in result["active"]}
+        if lam_s is not None and len(lam_s) == len(result["c"]):
+            d["solver_multiplier"] = float(lam_s[i])
+        out[n] = d
+    return out
+
+
+def pareto_front(problem: Problem, budgets_J, eta=0.35, mu=0.0, x0=None, method="SLSQP", progress=None) -> list:
+    """Best ride for each energy budget W <= b (warm-started along the sweep)."""
+    out = []
+    x = x0
+    for b in budgets_J:
+        r = solve(problem, eta, mu, budget=float(b), x0=x, method=method)
+        x = r["x"]
+        out.append(r)
+        if progress is not None:
+            progress(f"budget {b:+.1f} J: objective {r['objective']:.4f}")
+    return out
+
+
+# --------------------------------------------------------------------------- compatibility
 def optimize_rho(p: VehicleParams, tracks, eta=0.35, mu=0.0, x0=None, maxiter=100, ftol=1e-10) -> dict:
-    F, J = problem(p, tracks, eta, mu)
-    x0 = np.log([K_O_RHO[0], K_O_RHO[1], K_O_RHO[3]]) if x0 is None else np.asarray(x0)
-    ncons = int(F(jnp.asarray(x0)).shape[0]) - 1
-    cons = [{"type": "ineq", "fun": (lambda x, i=i: float(F(x)[1 + i])),
-             "jac": (lambda x, i=i: np.asarray(J(x)[1 + i]))} for i in range(ncons)]
-    hist = []
-    res = scipy.optimize.minimize(lambda x: float(F(x)[0]), x0, jac=lambda x: np.asarray(J(x)[0]), method="SLSQP",
-                                  constraints=cons, bounds=[tuple(np.log(b)) for b in BOUNDS_RHO],
-                                  options={"ftol": ftol, "maxiter": maxiter}, callback=lambda x: hist.append(x.copy()))
-    vals = np.asarray(F(res.x))
-    if not np.all(np.isfinite(vals)):
-        raise FloatingPointError("optimiser reached a non-finite objective/constraint")
-    if not res.success:
-        raise RuntimeError(f"SLSQP failed: {res.message}")
-    r1, r2, r3, r4 = (float(v) for v in _rho(jnp.asarray(res.x)))
-    return {"design": {"rho1": r1, "rho2": r2, "rho3": r3, "rho4": r4}, "x": res.x, "objective": float(vals[0]),
-            "constraints": vals[1:], "W_J": [-ENERGY_SCALE_J * float(c) for c in vals[1:1 + len(tracks)]],
-            "multipliers": np.asarray(getattr(res, "multipliers", np.full(ncons, np.nan))),
-            "iterations": int(res.nit), "history": [np.asarray(h) for h in hist], "F": F, "J": J}
-
-
-def kkt_residual(result: dict, active_tol: float = 1e-6) -> float:
-    """|grad f - sum lambda_i grad g_i| / |grad f| over the active set (bounds taken as inactive)."""
-    Jx = np.asarray(result["J"](jnp.asarray(result["x"])))
-    gf, G = Jx[0], Jx[1:]
-    lam = np.asarray(result["multipliers"])
-    active = np.abs(result["constraints"]) < active_tol
-    return float(np.linalg.norm(gf - (lam[active, None] * G[active]).sum(axis=0)) / np.linalg.norm(gf))
+    """LQR weights (rho1 = rho3, rho2, rho4) for the ideal actuator: :func:`solve` on that space."""
+    space = DesignSpace.create(("rho13", "rho2", "rho4"))
+    r = solve(Problem(p, space, tuple(tracks)), eta, mu, x0=x0, maxiter=maxiter, tol=ftol)
+    r["W_J"] = [ENERGY_SCALE_J * float(c) for c in r["c"][: len(tracks)]]
+    return r
