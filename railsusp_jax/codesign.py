@@ -92,7 +92,8 @@ def _auglag(problem, eta, mu, budget, x0, checkpoint, resume, progress, outer=12
 
 def run(tracks, p: VehicleParams | None = None, actuator_model="ideal", eta=0.35, mu=0.0, vary="rho",
         bounds=None, objective="yca", budget=0.0, method="SLSQP", maxiter=200, validate=None, out=None,
-        resume=False, progress=None, actuator=None, exact_check=True, limits: Limits | None = None) -> dict:
+        resume=False, progress=None, actuator=None, exact_check=True, limits: Limits | None = None,
+        strict=False, tol=1e-10) -> dict:
     """Optimise on ``tracks`` (Track objects); JSON-ready result (paper units)."""
     if method not in METHODS:
         raise ValueError(f"--method {method!r}: expected one of {METHODS}")
@@ -110,8 +111,8 @@ def run(tracks, p: VehicleParams | None = None, actuator_model="ideal", eta=0.35
     if method == "auglag":
         r = _auglag(problem, eta, mu, budget, None, checkpoint, resume, progress)
     else:
-        r = solve(problem, eta, mu, budget, method=method, maxiter=maxiter, checkpoint=checkpoint, resume=resume,
-                  progress=progress)
+        r = solve(problem, eta, mu, budget, method=method, maxiter=maxiter, tol=tol, checkpoint=checkpoint,
+                  resume=resume, progress=progress, strict=strict)
     seconds = time.time() - t0
 
     # the paper's design (the start point: K_o, Table VI) on the same problem
@@ -217,7 +218,9 @@ def plot_convergence(res: dict, path) -> None:
 
 def summary_text(res: dict) -> str:
     d = res["design"]
-    lines = [f"optimum ({res['solver']['method']}, {res['solver']['iterations']} iterations, "
+    warn = "" if res["solver"]["success"] else (f"WARNING: the solver stopped without convergence "
+                                                 f"({res['solver']['message']}); the point is feasible\n")
+    lines = [f"{warn}optimum ({res['solver']['method']}, {res['solver']['iterations']} iterations, "
              f"{res['solver']['seconds']:.1f} s): objective {res['objective']:.4f} "
              f"(paper design {res['paper_design']['objective']:.4f}, {res['improvement_over_paper_pct']:+.2f} %)",
              "design: " + ", ".join(f"{k} = {v:.5g}" for k, v in d.items()),

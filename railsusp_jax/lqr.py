@@ -43,6 +43,11 @@ def _sym(X):
     return 0.5 * (X + X.T)
 
 
+#: Sylvester solves loop over a vmapped batch instead of calling the batched LAPACK kernels
+#: (which deadlocked inside vmapped while_loops on a 2-core CPU; see railsusp_jax/spectrum.py)
+_solve_sylvester = jax.custom_batching.sequential_vmap(jax.scipy.linalg.solve_sylvester)
+
+
 def _sign_function(H, max_iter: int = 100, tol: float = 1e-13):
     n2 = H.shape[0]
 
@@ -90,7 +95,7 @@ def _solve_forward(A, B, Q, R, N, refine: int = 3):
         K = jnp.linalg.solve(R, B.T @ X + N.T)
         Acl = A - B @ K
         Res = _sym(_residual(A, B, Q, R, N, X))
-        return _sym(X + jax.scipy.linalg.solve_sylvester(Acl.T, Acl, -Res))
+        return _sym(X + _solve_sylvester(Acl.T, Acl, -Res))
 
     return jax.lax.fori_loop(0, refine, newton, X)
 
@@ -110,7 +115,7 @@ def _care_bwd(res, Xbar):
     A, B, R, N, X = res
     K = jnp.linalg.solve(R, B.T @ X + N.T)
     Acl = A - B @ K
-    L = jax.scipy.linalg.solve_sylvester(Acl, Acl.T, -_sym(Xbar))
+    L = _solve_sylvester(Acl, Acl.T, -_sym(Xbar))
     L = _sym(L)
     return (2 * X @ L, -2 * X @ L @ K.T, L, K @ L @ K.T, -2 * L @ K.T)
 
@@ -137,7 +142,7 @@ def _care_jvp_rule(primals, tangents):
     K = jnp.linalg.solve(R, B.T @ X + N.T)
     Acl = A - B @ K
     M = (dA.T @ X + X @ dA - X @ dB @ K - K.T @ dB.T @ X - dN @ K - K.T @ dN.T + K.T @ dR @ K + dQ)
-    dX = jax.scipy.linalg.solve_sylvester(Acl.T, Acl, -_sym(M))
+    dX = _solve_sylvester(Acl.T, Acl, -_sym(M))
     return X, _sym(dX)
 
 

@@ -40,25 +40,49 @@ class OptimizationError(RuntimeError):
 
 
 class _Evaluator:
-    """Jitted (vector, Jacobian) with a one-entry cache (scipy asks for f, c, grads separately)."""
+    """Jitted (vector, Jacobian) with a one-entry cache (scipy asks for f, c, grads separately).
+
+    The objective is divided by its start value inside the solver (SLSQP's first step is
+    the raw gradient: unscaled, it jumps by e-folds in log coordinates); values handed
+    back to the caller are unscaled. A trial point where the simulation blows up (an
+    unstable loop: inf/NaN) gets a huge objective and violation so the line search backs
+    off; such a point is never returned as an optimum (``finish`` checks)."""
 
     def __init__(self, problem: Problem, eta, mu, budget):
         self.problem, self.eta, self.mu, self.budget = problem, float(eta), float(mu), float(budget)
         self._jac = jax.jit(lambda x, e, m, b: problem.jacobian(x, e, m, b))
-        self._key, self._val = None, None
+        self._key, self._val, self._bad = None, None, False
         self.calls = 0
+        self.rejected = 0
+        self.scale = 1.0
 
-    def __call__(self, x):
+    def raw(self, x):
         key = np.asarray(x, dtype=float).tobytes()
         if key != self._key:
             v, J = self._jac(jnp.asarray(x, dtype=jnp.float64), self.eta, self.mu, self.budget)
-            v, J = np.asarray(v), np.asarray(J)
-            if not (np.all(np.isfinite(v)) and np.all(np.isfinite(J))):
-                design = self.problem.space.describe(x, self.problem.actuator_model)
-                raise FloatingPointError(f"non-finite objective/constraint/gradient at design {design}")
+            v, J = np.array(v), np.array(J)
+            self._bad = not (np.all(np.isfinite(v)) and np.all(np.isfinite(J)))
+            if self._bad:
+                self.rejected += 1
+                v = np.concatenate([[1e6 * max(abs(v[0]), 1.0) if np.isfinite(v[0]) else 1e12],
+                                    np.full(v.size - 1, 1e3)])
+                J = np.zeros_like(J)
             self._key, self._val = key, (v, J)
             self.calls += 1
         return self._val
+
+    def __call__(self, x):
+        v, J = self.raw(x)
+        s = np.ones((v.size,))
+        s[0] = self.scale
+        return v / s, J / s[:, None]
+
+    def checked(self, x):
+        v, J = self.raw(x)
+        if self._bad:
+            design = self.problem.space.describe(x, self.problem.actuator_model)
+            raise FloatingPointError(f"non-finite objective/constraint (unstable loop?) at design {design}")
+        return v, J
 
 
 def signature(problem: Problem, eta, mu, budget, method) -> dict:
@@ -83,8 +107,13 @@ def load_checkpoint(path, sig: dict) -> dict:
 
 
 def solve(problem: Problem, eta=0.35, mu=0.0, budget=0.0, x0=None, method="SLSQP", maxiter=200, tol=1e-10,
-          checkpoint=None, resume=False, progress=None) -> dict:
-    """Optimise; returns a dict with ``x``, ``design``, ``objective``, ``c``, multipliers, history."""
+          checkpoint=None, resume=False, progress=None, strict=True) -> dict:
+    """Optimise; returns a dict with ``x``, ``design``, ``objective``, ``c``, multipliers, history.
+
+    Raises :class:`OptimizationError` if the end point is infeasible, and (``strict``) if the
+    solver did not report convergence unless the point is feasible with a KKT residual
+    below 1e-4; with ``strict=False`` a feasible, unconverged end point is returned with
+    ``success`` False."""
     space = problem.space
     ev = _Evaluator(problem, eta, mu, budget)
     sig = signature(problem, eta, mu, budget, method)
@@ -98,9 +127,11 @@ def solve(problem: Problem, eta=0.35, mu=0.0, budget=0.0, x0=None, method="SLSQP
     x0 = space.x0() if x0 is None else np.asarray(x0, dtype=float)
     lo, hi = space.log_bounds()
     t0 = time.time()
+    v0, _ = ev.checked(x0)
+    ev.scale = max(abs(float(v0[0])), 1e-12)
 
     def record(x, final=False):
-        v, _ = ev(x)
+        v, _ = ev.raw(x)
         entry = {"iteration": len(history), "objective": float(v[0]), "max_violation": float(max(0.0, v[1:].max())),
                  "x": [float(t) for t in x], "design": space.describe(x, problem.actuator_model),
                  "evaluations": ev.calls, "seconds": time.time() - t0}
@@ -122,23 +153,25 @@ def solve(problem: Problem, eta=0.35, mu=0.0, budget=0.0, x0=None, method="SLSQP
         cons = [{"type": "ineq", "fun": lambda x: -ev(x)[0][1:], "jac": lambda x: -ev(x)[1][1:]}]
         res = scipy.optimize.minimize(fun, x0, jac=jac, method="SLSQP", bounds=list(zip(lo, hi)),
                                       constraints=cons, callback=cb, options={"ftol": tol, "maxiter": maxiter})
-        solver_lam = np.asarray(getattr(res, "multipliers", np.full(len(ev(res.x)[0]) - 1, np.nan)), dtype=float)
+        solver_lam = ev.scale * np.asarray(getattr(res, "multipliers", np.full(len(ev(res.x)[0]) - 1, np.nan)),
+                                           dtype=float)
     elif method == "trust-constr":
         nlc = scipy.optimize.NonlinearConstraint(lambda x: ev(x)[0][1:], -np.inf, 0.0, jac=lambda x: ev(x)[1][1:],
                                                  hess=scipy.optimize.BFGS())
         res = scipy.optimize.minimize(fun, x0, jac=jac, hess=scipy.optimize.BFGS(), method="trust-constr",
                                       bounds=scipy.optimize.Bounds(lo, hi), constraints=[nlc], callback=cb,
                                       options={"gtol": tol, "xtol": tol, "maxiter": maxiter})
-        solver_lam = np.abs(np.asarray(res.v[0], dtype=float))
+        solver_lam = ev.scale * np.abs(np.asarray(res.v[0], dtype=float))
     else:
         raise ValueError(f"unknown method {method!r}; expected 'SLSQP' or 'trust-constr' (or use auglag.solve)")
     x = np.asarray(res.x)
+    v, J = ev.checked(x)
     record(x, final=True)
-    v, J = ev(x)
     out = finish(problem, x, v, J, eta, mu, budget)
     out.update(method=method, success=bool(res.success), message=str(res.message), iterations=int(res.nit),
-               solver_multipliers=solver_lam, history=history, evaluations=ev.calls)
-    if not res.success and not (out["max_violation"] < 1e-6 and out["kkt_residual"] < 1e-4):
+               solver_multipliers=solver_lam, history=history, evaluations=ev.calls,
+               rejected_trial_points=ev.rejected)
+    if out["max_violation"] > 1e-6 or (strict and not res.success and out["kkt_residual"] >= 1e-4):
         raise OptimizationError(f"{method} did not converge: {res.message} (objective {out['objective']:.6g}, "
                                 f"max violation {out['max_violation']:.3g}, KKT residual {out['kkt_residual']:.3g}); "
                                 f"last design {out['design']}")

@@ -13,7 +13,10 @@ Constraints, each normalised so that 1 is a large violation (per track unless no
 secondary stroke <= 60 mm, primary deflection <= 10 mm, and with the
 electromechanical actuator peak motor speed <= 3000 rpm, peak torque <= 3.58 N m, RMS
 torque <= 0.93 N m (the paper's Section IV motor), plus closed-loop spectral abscissa
-<= -margin (once). Energies use a softplus of width ``smooth_width`` W for |.| so the
+<= -margin (once); with the electromechanical actuator also the least damping
+ratio of its modes >= ``min_damping_ratio`` (the lightly damped motor/PI modes, far
+from the spectral abscissa, are the ones that go unstable: the abscissa alone cannot
+see them coming). Energies use a softplus of width ``smooth_width`` W for |.| so the
 gradients are smooth (bias: 0.008 J on section1 at 0.01 W, see energy.py).
 """
 
@@ -33,6 +36,7 @@ from .energy import actuator_signals, energy_from_result
 from .params import VehicleParams
 from .ride import RIDE_KEYS, absmax, ride_indices, rms
 from .simulate import simulate
+from .spectrum import stability_measures
 from .system import active_plant, closed_loop_system
 
 ACTUATOR_MODELS = ("ideal", "eq17", "electromechanical")
@@ -50,6 +54,9 @@ class Limits:
     peak_torque_Nm: float = 3.58
     rms_torque_Nm: float = 0.93
     stability_margin: float = 0.02  #: required -max Re(lambda) of the closed loop, 1/s
+    #: least damping ratio of the electromechanical loop's modes (its PI/motor modes at ~215 Hz
+    #: have zeta ~ 0.007 with Table VI and cross into instability first when c_eq rises)
+    min_damping_ratio: float = 0.003
 
 
 @dataclasses.dataclass(frozen=True)
@@ -88,7 +95,8 @@ class Problem:
         per = ["W", "secondary_stroke", "primary_deflection"]
         if self.actuator_model == "electromechanical":
             per += ["motor_speed", "peak_torque", "rms_torque"]
-        return [f"{c}[{t}]" for c in per for t in self.track_names] + ["stability"]
+        glob = ["stability"] + (["damping"] if self.actuator_model == "electromechanical" else [])
+        return [f"{c}[{t}]" for c in per for t in self.track_names] + glob
 
     # ------------------------------------------------------------------ per track
     def _track_measures(self, x, track, eta, mu, K, act):
@@ -114,7 +122,7 @@ class Problem:
             out["W"] = eq17_energy(U, zd, res.dt, self.space.c_eq_of(x), mu, self.smooth_width, res.mask)["W"]
         return out
 
-    def spectral_abscissa(self, x, K=None, act=None, forward_mode=False):
+    def closed_loop_eigenvalues(self, x, K=None, act=None, forward_mode=False):
         K = design_gain(self.p, self.space.rho_of(x), forward_mode) if K is None else K
         if self.actuator_model == "electromechanical":
             act = self.space.actuator_of(x) if act is None else act
@@ -122,7 +130,18 @@ class Problem:
         else:
             A0, B, *_ = active_plant(self.p)
             A = A0 - B @ K
-        return jnp.max(jnp.real(jnp.linalg.eigvals(A)))
+        return jnp.linalg.eigvals(A)
+
+    def closed_loop_matrix(self, x, K=None, act=None, forward_mode=False):
+        K = design_gain(self.p, self.space.rho_of(x), forward_mode) if K is None else K
+        if self.actuator_model == "electromechanical":
+            act = self.space.actuator_of(x) if act is None else act
+            return electromechanical_system(self.p, act, K).A
+        A0, B, *_ = active_plant(self.p)
+        return A0 - B @ K
+
+    def spectral_abscissa(self, x, K=None, act=None, forward_mode=False):
+        return stability_measures(self.closed_loop_matrix(x, K, act, forward_mode))[0]
 
     def measures(self, x, eta=0.35, mu=0.0, forward_mode=False):
         """Per-track measures (SI; stacked over tracks) and the spectral abscissa.
@@ -134,7 +153,7 @@ class Problem:
         act = self.space.actuator_of(x)
         per = [self._track_measures(x, t, eta, mu, K, act) for t in self.tracks]
         out = {k: jnp.stack([d[k] for d in per]) for k in per[0]}
-        out["abscissa"] = self.spectral_abscissa(x, K, act)
+        out["abscissa"], out["min_damping"] = stability_measures(self.closed_loop_matrix(x, K, act))
         return out
 
     def from_measures(self, m, budget=0.0):
@@ -149,6 +168,8 @@ class Problem:
                    (m["peak_torque"] - L.peak_torque_Nm) / L.peak_torque_Nm,
                    (m["rms_torque"] - L.rms_torque_Nm) / L.rms_torque_Nm]
         cs.append(((m["abscissa"] + L.stability_margin) * 10.0)[None])
+        if self.actuator_model == "electromechanical":
+            cs.append(((L.min_damping_ratio - m["min_damping"]) * 100.0)[None])
         return obj, jnp.concatenate(cs)
 
     def evaluate(self, x, eta=0.35, mu=0.0, budget=0.0, forward_mode=False):
@@ -182,4 +203,5 @@ class Problem:
             tracks[name] = d
         names = self.constraint_names()
         return {"objective": float(obj), "constraints": {n: float(v) for n, v in zip(names, np.asarray(c))},
-                "per_track": tracks, "spectral_abscissa": float(m["abscissa"])}
+                "per_track": tracks, "spectral_abscissa": float(m["abscissa"]),
+                "min_damping_ratio": float(m["min_damping"])}

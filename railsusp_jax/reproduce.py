@@ -18,7 +18,7 @@ from .track import track_dir
 
 EXPERIMENTS_DIR = track_dir().parent / "experiments"
 #: run order (dependency order of the paper's sections)
-REGISTRY = ["table1", "table2", "fig3", "fig4", "fig6", "fig7", "section6", "comfort_spectral"]
+REGISTRY = ["table1", "table2", "fig3", "fig4", "fig6", "fig7", "section6", "comfort_spectral", "optimised"]
 
 
 def load_experiment(name: str):

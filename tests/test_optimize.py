@@ -1,32 +1,118 @@
-"""First Must-show lines of issue #5 (ideal actuator): best ride at W <= 0, active energy constraint, KKT."""
+"""Issue #5 Must-show lines: optimum beats K_o at W = 0 (active), KKT, SLSQP = augmented Lagrangian,
+vmapped design map = single optimisations, electromechanical design self-powered on three tracks."""
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import railsusp_jax as rs
+from railsusp_jax.auglag import design_map, problem_solver
 from railsusp_jax.controller import K_O_RHO
-from railsusp_jax.optimize import kkt_residual, optimize_rho
-from railsusp_jax.study import lqr_study
+from railsusp_jax.design import DesignSpace
+from railsusp_jax.optimize import kkt_residual, optimize_rho, solve
+from railsusp_jax.problem import Problem
+from railsusp_jax.study import lqr_study, passive_study
+from railsusp_jax.track import make_track
 
 
 @pytest.fixture(scope="module")
 def opt(params, section1):
-    return optimize_rho(params, [section1], eta=0.35, mu=0.0)
+    """--vary rho on section1, eta 35 %, mu 0 (rho2 holds the scale gauge)."""
+    space = DesignSpace.create(("rho1", "rho2", "rho3", "rho4"))
+    return solve(Problem(params, space, (section1,)), eta=0.35, mu=0.0)
 
 
 def test_optimum_beats_paper_Ko_at_zero_energy(opt, params, section1):
     ko = lqr_study(params, section1, np.asarray(K_O_RHO))
-    assert opt["W_J"][0] <= 1e-6  # self-powered
-    assert abs(opt["W_J"][0]) < 1e-3  # and the energy constraint is active
-    assert opt["objective"] < float(ko["yca"]) * 1e3
+    W = 10.0 * opt["c"][0]
+    assert W <= 1e-6  # self-powered
+    assert abs(W) < 1e-3 and "W[section1]" in opt["active"]  # the energy constraint is active
+    assert opt["objective"] < 0.95 * float(ko["yca"]) * 1e3  # at least 5 % better than the paper's K_o
     # the smoothed energy used by the optimiser agrees with the exact one at the optimum (0.01 W width)
     d = opt["design"]
     s = lqr_study(params, section1, np.array([d["rho1"], d["rho2"], d["rho3"], d["rho4"]]))
-    W_exact = 1.35 * float(s["A_plus"]) - 0.65 * float(s["A_minus"])
-    assert abs(W_exact - opt["W_J"][0]) < 0.05
+    assert abs(1.35 * float(s["A_plus"]) - 0.65 * float(s["A_minus"]) - W) < 0.05
+    assert float(s["yca"]) * 1e3 == pytest.approx(opt["objective"], rel=1e-12)
 
 
 def test_kkt_conditions_hold(opt):
-    lam = opt["multipliers"]
+    """Projected gradient of the Lagrangian with SLSQP's own multipliers, and with NNLS-fitted ones."""
+    lam = opt["solver_multipliers"]
     assert np.all(lam >= -1e-8)
-    assert lam[0] > 0  # energy multiplier: the constraint binds
-    assert kkt_residual(opt) < 1e-3
+    assert lam[0] > 0.5  # energy multiplier: the constraint binds
+    assert np.all(lam[1:] < 1e-8)  # strokes and stability are slack
+    assert kkt_residual(opt, lam) < 1e-4
+    assert opt["kkt_residual"] < 1e-4
+    np.testing.assert_allclose(opt["multipliers"][0], lam[0], rtol=1e-3)
+    # a wrong multiplier must fail the check (the test can fail)
+    assert kkt_residual(opt, lam * 1.5) > 1e-2
+
+
+def test_gauge_scale_invariance(params, section1):
+    """K(c rho) = K(rho): the reason rho2 is held when all four weights are free."""
+    from railsusp_jax.controller import design_gain
+    r = jnp.asarray(K_O_RHO)
+    np.testing.assert_allclose(design_gain(params, 7.3 * r), design_gain(params, r), rtol=1e-8, atol=1e-12)
+    assert DesignSpace.create(("rho1", "rho2", "rho3", "rho4")).names == ("rho1", "rho3", "rho4")
+    assert DesignSpace.create(("rho1", "rho2", "rho3", "rho4"), fix_scale=False).gauge is None
+
+
+def test_optimize_rho_compat(params, section1):
+    r = optimize_rho(params, [section1])
+    assert abs(r["W_J"][0]) < 1e-3
+    assert r["design"]["rho1"] == r["design"]["rho3"]
+
+
+@pytest.fixture(scope="module")
+def short_problem(params, short_track):
+    return Problem(params, DesignSpace.create(("rho13", "rho2", "rho4")), (short_track,))
+
+
+@pytest.fixture(scope="module")
+def dmap(short_problem):
+    return design_map(short_problem, etas=[0.30, 0.40], mus=[0.0, 0.10])
+
+
+def test_design_map_matches_single_slsqp_optimisations(short_problem, dmap):
+    """The vmapped augmented Lagrangian (pure JAX, optax L-BFGS) agrees with SLSQP point by point."""
+    for i, eta in enumerate(dmap["eta"]):
+        for j, mu in enumerate(dmap["mu"]):
+            r = solve(short_problem, eta=eta, mu=mu)
+            assert dmap["max_violation"][i, j] < 1e-6
+            assert dmap["objective"][i, j] == pytest.approx(r["objective"], rel=1e-6)
+            np.testing.assert_allclose(dmap["x"][i, j], r["x"], atol=1e-4)  # log design
+            np.testing.assert_allclose(dmap["multipliers"][i, j, 0], r["solver_multipliers"][0], rtol=1e-3)
+
+
+def test_design_map_trend(dmap):
+    """Higher loss eta or mu leaves less to spend: the best ride gets worse along both axes."""
+    obj = dmap["objective"]
+    assert obj[1, 0] > obj[0, 0] and obj[0, 1] > obj[0, 0] and obj[1, 1] > obj[1, 0]
+
+
+def test_single_auglag_equals_vmapped(short_problem, dmap):
+    run = problem_solver(short_problem)
+    a = run(jnp.asarray(short_problem.space.x0()), 0.40, 0.10, 0.0)
+    assert float(a["objective"]) == pytest.approx(dmap["objective"][1, 1], rel=1e-9)
+
+
+@pytest.fixture(scope="module")
+def three_short(params):
+    return tuple(make_track(t.distance[:1601], t.lateral[:1601], name=f"{t.name}-400m")
+                 for t in (rs.bundled_track(n) for n in ("section1", "section2", "section3")))
+
+
+def test_electromechanical_design_self_powered_on_three_tracks(params, three_short):
+    """mu = 15 %: one design (rho, k_t, n, r_arm) with W_elec <= 0 on all three tracks at once."""
+    space = DesignSpace.create(("rho13", "rho2", "rho4", "k_t", "n", "r_arm"))
+    prob = Problem(params, space, three_short, actuator_model="electromechanical")
+    r = solve(prob, eta=0.35, mu=0.15, maxiter=40, strict=False)
+    rep = prob.report(r["x"], 0.35, 0.15)
+    assert r["max_violation"] < 1e-6
+    for t in three_short:
+        d = rep["per_track"][t.name]
+        assert d["W_J"] <= 1e-5
+        assert d["peak_motor_speed_rpm"] <= 3000 * (1 + 1e-6)
+        pas = float(passive_study(params, t)["yca"]) * 1e3
+        assert d["ride"]["yca"] < 0.8 * pas  # a real improvement over passive on every track
+    assert rep["min_damping_ratio"] >= 0.003 - 1e-8 and rep["spectral_abscissa"] < -0.02

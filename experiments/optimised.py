@@ -1,0 +1,194 @@
+"""Optimised vs paper: the co-design optimiser's designs against the hand-tuned K_o (issue #5).
+
+1. Ideal actuator, eta 35 %, mu 0, per track: best y_ca at W <= 0 (rho1..rho4 free, rho2 holds the
+   scale gauge) vs K_o; SLSQP vs the JAX augmented Lagrangian on section1.
+2. Robustness: the section1 optimum on section2 and section3 (not used in the optimisation).
+3. Ride-energy Pareto front on section1 (sweeping the energy budget W <= b).
+4. Electromechanical actuator, mu 15 %: one design (rho, k_t, n, r_arm) self-powered on all
+   three tracks at once, within 3000 rpm and the motor torques.
+5. Design map: best y_ca for every (eta, mu) of a grid by one vmapped augmented-Lagrangian solve
+   (on the first 1 km of section1), checked at two points against SLSQP.
+"""
+
+import jax.numpy as jnp
+import numpy as np
+
+import railsusp_jax as rs
+from railsusp_jax.auglag import design_map, problem_solver
+from railsusp_jax.codesign import run as codesign_run
+from railsusp_jax.design import DesignSpace
+from railsusp_jax.optimize import pareto_front, solve
+from railsusp_jax.problem import Problem
+from railsusp_jax.reproduce import save_json
+from railsusp_jax.study import md_table, passive_study, save_figure, write_csv
+from railsusp_jax.track import BUNDLED, make_track
+
+NAME = "optimised"
+TITLE = "Optimised vs paper - co-design at zero net energy (beyond the paper)"
+
+
+def run(out_dir, quick=False, progress=print):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    p = rs.VehicleParams()
+    tracks = {n: rs.bundled_track(n) for n in BUNDLED}
+    data = {"synthetic_tracks": True}
+    md = []
+
+    # 1 + 2: per-track ideal optimisations (robustness from the section1 one)
+    rows, per = [], {}
+    for n in (BUNDLED[:1] if quick else BUNDLED):
+        progress(f"ideal actuator, eta 35 %, mu 0: optimising on {n}")
+        others = [tracks[m] for m in BUNDLED if m != n] if n == "section1" else []
+        r = codesign_run([tracks[n]], p, eta=0.35, mu=0.0, vary="rho", validate=others, out=out_dir / f"ideal_{n}",
+                         exact_check=True)
+        per[n] = r
+        t = r["per_track"][n]
+        pas = passive_study(p, tracks[n])
+        rows.append([n, r["paper_design"]["per_track"][n]["ride"]["yca"], r["paper_design"]["per_track"][n]["W_J"],
+                     t["ride"]["yca"], t["W_J"], t["W_exact_J"], 100 * (1 - t["ride"]["yca"] / (float(pas["yca"]) * 1e3)),
+                     r["improvement_over_paper_pct"], ", ".join(r["active"]) or "-"])
+    data["ideal"] = {n: {k: r[k] for k in ("design", "objective", "improvement_over_paper_pct", "kkt_residual",
+                                           "active", "at_bounds")} for n, r in per.items()}
+    md.append("**Ideal actuator, eta = 35 %, mu = 0, one design per track** (rho1..rho4 free; rho2 = 0.4 fixes the "
+              "redundant common scale of the weights: K(c rho) = K(rho)).\n")
+    md.append(md_table(["track", "K_o y_ca (mm/s^2)", "K_o W (J)", "optimum y_ca", "optimum W (J, smoothed)",
+                        "optimum W (J, exact)", "vs passive (%)", "vs K_o (%)", "active"], rows))
+    d1 = per["section1"]["design"]
+    md.append(f"\nsection1 optimum: rho = ({d1['rho1']:.4g}, {d1['rho2']:.4g}, {d1['rho3']:.3g}, {d1['rho4']:.4g}); "
+              f"KKT residual {per['section1']['kkt_residual']:.1e}; at bounds: "
+              f"{', '.join(per['section1']['at_bounds']) or 'none'} (the roll weight rho3 goes to its lower bound: "
+              "y_ca does not contain roll).")
+
+    # SLSQP vs augmented Lagrangian on the full section1
+    space = DesignSpace.create(("rho1", "rho2", "rho3", "rho4"))
+    prob1 = Problem(p, space, (tracks["section1"],))
+    progress("augmented Lagrangian (optax L-BFGS, jit) on section1")
+    al = problem_solver(prob1)(jnp.asarray(space.x0()), 0.35, 0.0, 0.0)
+    x_s = np.asarray(per["section1"]["x"])
+    agree = {"objective_slsqp": per["section1"]["objective"], "objective_auglag": float(al["objective"]),
+             "max_abs_log_design_difference": float(np.max(np.abs(np.asarray(al["x"]) - x_s))),
+             "energy_multiplier_slsqp": per["section1"]["constraints"]["W[section1]"]["multiplier"],
+             "energy_multiplier_auglag": float(al["multipliers"][0])}
+    data["slsqp_vs_auglag"] = agree
+    md.append("\n**SLSQP vs augmented Lagrangian (section1)**: objective "
+              f"{agree['objective_slsqp']:.6f} vs {agree['objective_auglag']:.6f} mm/s^2; largest |difference| of "
+              f"the log design {agree['max_abs_log_design_difference']:.1e}; energy multiplier "
+              f"{agree['energy_multiplier_slsqp']:.4f} vs {agree['energy_multiplier_auglag']:.4f}.")
+
+    rob = per["section1"].get("robustness", {})
+    if rob:
+        md.append("\n**Robustness** - the section1 optimum on tracks it was not optimised on:\n")
+        md.append(md_table(["track", "y_ca (mm/s^2)", "W (J)", "self-powered", "K_o W (J)", "vs passive (%)"],
+                           [[n, t["ride"]["yca"], t["W_J"], "yes" if t["self_powered"] else "no",
+                             t["paper_design"]["W_J"], t["improvement_over_passive_pct"]] for n, t in rob.items()]))
+        md.append("\nA design tuned to W = 0 on one track has no energy margin on another: on rougher track the "
+                  "same gains spend more than they harvest. Optimise over all tracks at once (worst case) for a "
+                  "design that must be self-powered everywhere, as in the electromechanical case below.")
+        data["robustness"] = {n: {"yca": t["ride"]["yca"], "W_J": t["W_J"], "self_powered": t["self_powered"]}
+                              for n, t in rob.items()}
+
+    # 3: Pareto front
+    budgets = [-20.0, 0.0, 20.0] if quick else [-40.0, -30.0, -20.0, -10.0, 0.0, 10.0, 20.0, 40.0]
+    progress(f"Pareto front: {len(budgets)} energy budgets")
+    front = pareto_front(prob1, budgets, 0.35, 0.0, x0=x_s)
+    fr = [[b, r["objective"], 10.0 * r["c"][0], r["solver_multipliers"][0]] for b, r in zip(budgets, front)]
+    write_csv(out_dir / "pareto.csv", ["budget_J", "yca_mm_s2", "W_J", "energy_multiplier"], fr)
+    data["pareto"] = fr
+    yko = per["section1"]["paper_design"]["objective"]
+    wko = per["section1"]["paper_design"]["per_track"]["section1"]["W_J"]
+    ypas = float(passive_study(p, tracks["section1"])["yca"]) * 1e3
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    ax.plot([f[2] for f in fr], [f[1] for f in fr], "o-", label="optimised (best y_ca for W <= budget)")
+    ax.plot([wko], [yko], "s", color="C3", ms=9, label="paper K_o")
+    ax.axhline(ypas, color="k", ls=":", label="passive")
+    ax.axvline(0.0, color="gray", lw=0.8)
+    ax.set_xlabel("net energy W over the run (J)  [< 0: self-powered]")
+    ax.set_ylabel("y_ca RMS (mm/s$^2$)")
+    ax.set_title("Ride-energy Pareto front, section1 (synthetic stand-in), eta 35 %, mu 0", fontsize=9)
+    ax.legend(fontsize=8)
+    save_figure(fig, out_dir / "pareto.png")
+    plt.close(fig)
+    md.append("\n**Pareto front** (section1): " + ", ".join(f"W <= {b:+.0f} J: {y:.2f}" for b, y, _, _ in fr)
+              + " mm/s^2; the energy multiplier (d y_ca / d budget per 10 J) falls as the budget grows."
+              "\n\n![pareto](optimised/pareto.png)")
+
+    # 4: electromechanical, mu = 15 %, all three tracks at once
+    if quick:
+        em_tracks = [make_track(t.distance[:4001], t.lateral[:4001], name=f"{t.name}-1km",
+                                provenance=dict(t.provenance)) for t in tracks.values()]
+    else:
+        em_tracks = list(tracks.values())
+    progress(f"electromechanical, mu 15 %: one design for {len(em_tracks)} tracks (46-state loop)")
+    em = codesign_run(em_tracks, p, actuator_model="electromechanical", eta=0.35, mu=0.15, vary="rho13,rho4,k_t,n,r_arm",
+                      maxiter=25 if quick else 40, validate=[], out=out_dir / "electromechanical", exact_check=False)
+    erows = []
+    for n, t in em["per_track"].items():
+        pp = em["paper_design"]["per_track"][n]
+        erows.append([n, t["passive_ride"]["yca"], pp["ride"]["yca"], pp["W_J"], pp["peak_motor_speed_rpm"],
+                      t["ride"]["yca"], t["W_J"], t["peak_motor_speed_rpm"], t["improvement_over_passive_pct"]["yca"]])
+    md.append("\n**Electromechanical actuator, mu = 15 %, one design for all three tracks** (rho1 = rho3, rho4, k_t = "
+              "k_e, n, r_arm free; K_p, K_i as Table VI; limits 3000 rpm, 3.58 N m peak, 0.93 N m RMS, least "
+              "damping ratio 0.003):\n")
+    md.append(md_table(["track", "passive y_ca", "paper y_ca", "paper W_elec (J)", "paper peak rpm", "optimum y_ca",
+                        "optimum W_elec (J)", "optimum peak rpm", "optimum vs passive (%)"], erows))
+    de = em["design"]
+    md.append(f"\nDesign: k_t = {de['k_t']:.4g} N m/A, n = {de['n']:.4g} m/rad, r_arm = {de['r_arm']:.4g} ohm, "
+              f"c_eq = {de['c_eq']:.4g} N s/m, rho1 = rho3 = {de['rho1']:.4g}, rho4 = {de['rho4']:.4g}; active: "
+              f"{', '.join(em['active'])}; solver {'converged' if em['solver']['success'] else 'stopped at its iteration limit'} "
+              f"after {em['solver']['iterations']} iterations, KKT residual {em['kkt_residual']:.1e}. "
+              f"The paper's design (K_o, Table VI) is infeasible here: max violation "
+              f"{em['paper_design']['max_violation']:.3f} (normalised), its motor exceeds 3000 rpm on the rougher "
+              "stand-in tracks; the optimum pays for the speed limit (larger pitch n, lower c_eq) with ride.")
+    data["electromechanical"] = {"design": de, "objective": em["objective"], "active": em["active"],
+                                 "per_track": {n: {"yca": t["ride"]["yca"], "W_J": t["W_J"],
+                                                   "improvement_over_passive_pct": t["improvement_over_passive_pct"]["yca"]}
+                                               for n, t in em["per_track"].items()},
+                                 "paper_max_violation": em["paper_design"]["max_violation"],
+                                 "converged": em["solver"]["success"]}
+
+    # 5: vmapped design map on the first 1 km of section1
+    s1 = tracks["section1"]
+    t1k = make_track(s1.distance[:4001], s1.lateral[:4001], name="section1-1km", provenance=dict(s1.provenance))
+    dprob = Problem(p, DesignSpace.create(("rho13", "rho2", "rho4")), (t1k,))
+    etas = [0.2, 0.4] if quick else [0.15, 0.25, 0.35, 0.45]
+    mus = [0.0, 0.2] if quick else [0.0, 0.1, 0.2, 0.3]
+    progress(f"design map: {len(etas)} x {len(mus)} (eta, mu) optimisations in one vmapped solve")
+    dm = design_map(dprob, etas, mus)
+    checks = []
+    for (i, j) in ((0, 0), (len(etas) - 1, len(mus) - 1)):
+        r = solve(dprob, etas[i], mus[j])
+        checks.append([etas[i], mus[j], float(dm["objective"][i, j]), r["objective"],
+                       float(np.max(np.abs(dm["x"][i, j] - r["x"])))])
+    write_csv(out_dir / "design_map.csv", ["eta", "mu", "yca_mm_s2", "rho13", "rho4", "max_violation"],
+              [[e, m, float(dm["objective"][i, j]), float(dm["design"]["rho13"][i, j]), float(dm["design"]["rho4"][i, j]),
+                float(dm["max_violation"][i, j])] for i, e in enumerate(etas) for j, m in enumerate(mus)])
+    pas1k = float(passive_study(p, t1k)["yca"]) * 1e3
+    fig, ax = plt.subplots(figsize=(6.5, 5))
+    im = ax.pcolormesh(100 * np.asarray(mus), 100 * np.asarray(etas), dm["objective"], shading="nearest", cmap="viridis")
+    fig.colorbar(im, label="best y_ca at W <= 0 (mm/s$^2$)")
+    for i, e in enumerate(etas):
+        for j, m in enumerate(mus):
+            ax.text(100 * m, 100 * e, f"{dm['objective'][i, j]:.1f}", ha="center", va="center", color="w", fontsize=8)
+    ax.set_xlabel("mu, storage loss (%)")
+    ax.set_ylabel("eta, actuator loss (%)")
+    ax.set_title(f"Design map (Fig 4 as design): first 1 km of section1 (synthetic), passive {pas1k:.1f}", fontsize=9)
+    save_figure(fig, out_dir / "design_map.png")
+    plt.close(fig)
+    data["design_map"] = {"eta": etas, "mu": mus, "objective": dm["objective"].tolist(), "checks": checks,
+                          "passive_yca": pas1k}
+    md.append("\n**Design map** (first 1 km of section1; one vmapped augmented-Lagrangian solve for the whole grid), "
+              "best y_ca at W <= 0:\n")
+    md.append(md_table(["eta \\ mu"] + [f"{100 * m:.0f} %" for m in mus],
+                       [[f"{100 * e:.0f} %"] + [float(dm["objective"][i, j]) for j in range(len(mus))]
+                        for i, e in enumerate(etas)]))
+    md.append("\nChecked against single SLSQP optimisations: "
+              + "; ".join(f"(eta {c[0]:.2f}, mu {c[1]:.2f}): {c[2]:.5f} vs {c[3]:.5f}, |d log x| {c[4]:.1e}"
+                          for c in checks) + f". Passive on this kilometre: {pas1k:.2f} mm/s^2."
+              "\n\n![design map](optimised/design_map.png)")
+    save_json(out_dir / "optimised.json", data)
+    summ = {"section1_improvement_over_Ko_pct": per["section1"]["improvement_over_paper_pct"],
+            "em_self_powered_all": all(t["W_J"] <= 1e-6 for t in em["per_track"].values())}
+    return {"markdown": "\n".join(md), "data": data, "summary": summ}
