@@ -7,7 +7,7 @@
 4. Electromechanical actuator, mu 15 %: one design (rho, k_t, n, r_arm) self-powered on all
    three tracks at once, within 3000 rpm and the motor torques.
 5. Design map: best y_ca for every (eta, mu) of a grid by one vmapped augmented-Lagrangian solve
-   (on the first 1 km of section1), checked at two points against SLSQP.
+   (on the first 400 m of section1), checked at two points against SLSQP.
 """
 
 import jax.numpy as jnp
@@ -17,7 +17,7 @@ import railsusp_jax as rs
 from railsusp_jax.auglag import design_map, problem_solver
 from railsusp_jax.codesign import run as codesign_run
 from railsusp_jax.design import DesignSpace
-from railsusp_jax.optimize import pareto_front, solve
+from railsusp_jax.optimize import OptimizationError, pareto_front, solve
 from railsusp_jax.problem import Problem
 from railsusp_jax.reproduce import save_json
 from railsusp_jax.study import md_table, passive_study, save_figure, write_csv
@@ -62,18 +62,27 @@ def run(out_dir, quick=False, progress=print):
               f"{', '.join(per['section1']['at_bounds']) or 'none'} (the roll weight rho3 goes to its lower bound: "
               "y_ca does not contain roll).")
 
-    # SLSQP vs augmented Lagrangian on the full section1
+    # SLSQP vs augmented Lagrangian on the full section1 (quick: its first 400 m)
     space = DesignSpace.create(("rho1", "rho2", "rho3", "rho4"))
     prob1 = Problem(p, space, (tracks["section1"],))
-    progress("augmented Lagrangian (optax L-BFGS, jit) on section1")
-    al = problem_solver(prob1)(jnp.asarray(space.x0()), 0.35, 0.0, 0.0)
     x_s = np.asarray(per["section1"]["x"])
-    agree = {"objective_slsqp": per["section1"]["objective"], "objective_auglag": float(al["objective"]),
-             "max_abs_log_design_difference": float(np.max(np.abs(np.asarray(al["x"]) - x_s))),
-             "energy_multiplier_slsqp": per["section1"]["constraints"]["W[section1]"]["multiplier"],
-             "energy_multiplier_auglag": float(al["multipliers"][0])}
+    s_al = per["section1"]["objective"]
+    lam_s = per["section1"]["constraints"]["W[section1]"]["multiplier"]
+    if quick:
+        s1q = tracks["section1"]
+        probq = Problem(p, space, (make_track(s1q.distance[:1601], s1q.lateral[:1601], name="section1-400m"),))
+        rq = solve(probq, 0.35, 0.0)
+        prob_al, x_s_al, s_al, lam_s = probq, rq["x"], rq["objective"], rq["solver_multipliers"][0]
+    else:
+        prob_al, x_s_al = prob1, x_s
+    progress("augmented Lagrangian (optax L-BFGS, jit) on " + prob_al.track_names[0])
+    al = problem_solver(prob_al)(jnp.asarray(space.x0()), 0.35, 0.0, 0.0)
+    agree = {"track": prob_al.track_names[0], "objective_slsqp": s_al, "objective_auglag": float(al["objective"]),
+             "max_abs_log_design_difference": float(np.max(np.abs(np.asarray(al["x"]) - x_s_al))),
+             "energy_multiplier_slsqp": float(lam_s), "energy_multiplier_auglag": float(al["multipliers"][0]),
+             "auglag_max_violation": float(np.max(np.maximum(np.asarray(al["c"]), 0.0)))}
     data["slsqp_vs_auglag"] = agree
-    md.append("\n**SLSQP vs augmented Lagrangian (section1)**: objective "
+    md.append(f"\n**SLSQP vs augmented Lagrangian ({agree['track']})**: objective "
               f"{agree['objective_slsqp']:.6f} vs {agree['objective_auglag']:.6f} mm/s^2; largest |difference| of "
               f"the log design {agree['max_abs_log_design_difference']:.1e}; energy multiplier "
               f"{agree['energy_multiplier_slsqp']:.4f} vs {agree['energy_multiplier_auglag']:.4f}.")
@@ -91,10 +100,12 @@ def run(out_dir, quick=False, progress=print):
                               for n, t in rob.items()}
 
     # 3: Pareto front
-    budgets = [-20.0, 0.0, 20.0] if quick else [-40.0, -30.0, -20.0, -10.0, 0.0, 10.0, 20.0, 40.0]
+    budgets = [-5.0, 0.0, 20.0] if quick else [-10.0, -5.0, 0.0, 5.0, 10.0, 20.0, 40.0]
     progress(f"Pareto front: {len(budgets)} energy budgets")
     front = pareto_front(prob1, budgets, 0.35, 0.0, x0=x_s)
-    fr = [[b, r["objective"], 10.0 * r["c"][0], r["solver_multipliers"][0]] for b, r in zip(budgets, front)]
+    infeasible = [r["budget_J"] for r in front if r.get("infeasible")]
+    fr = [[b, r["objective"], 10.0 * r["c"][0], r["solver_multipliers"][0]] for b, r in zip(budgets, front)
+          if not r.get("infeasible")]
     write_csv(out_dir / "pareto.csv", ["budget_J", "yca_mm_s2", "W_J", "energy_multiplier"], fr)
     data["pareto"] = fr
     yko = per["section1"]["paper_design"]["objective"]
@@ -112,51 +123,58 @@ def run(out_dir, quick=False, progress=print):
     save_figure(fig, out_dir / "pareto.png")
     plt.close(fig)
     md.append("\n**Pareto front** (section1): " + ", ".join(f"W <= {b:+.0f} J: {y:.2f}" for b, y, _, _ in fr)
-              + " mm/s^2; the energy multiplier (d y_ca / d budget per 10 J) falls as the budget grows."
+              + " mm/s^2" + (f"; infeasible budgets: {infeasible} J" if infeasible else "")
+              + "; the energy multiplier (d y_ca / d budget per 10 J) falls as the budget grows."
               "\n\n![pareto](optimised/pareto.png)")
 
     # 4: electromechanical, mu = 15 %, all three tracks at once
     if quick:
-        em_tracks = [make_track(t.distance[:4001], t.lateral[:4001], name=f"{t.name}-1km",
+        em_tracks = [make_track(t.distance[:1601], t.lateral[:1601], name=f"{t.name}-400m",
                                 provenance=dict(t.provenance)) for t in tracks.values()]
     else:
         em_tracks = list(tracks.values())
     progress(f"electromechanical, mu 15 %: one design for {len(em_tracks)} tracks (46-state loop)")
-    em = codesign_run(em_tracks, p, actuator_model="electromechanical", eta=0.35, mu=0.15, vary="rho13,rho4,k_t,n,r_arm",
-                      maxiter=25 if quick else 40, validate=[], out=out_dir / "electromechanical", exact_check=False)
-    erows = []
-    for n, t in em["per_track"].items():
-        pp = em["paper_design"]["per_track"][n]
-        erows.append([n, t["passive_ride"]["yca"], pp["ride"]["yca"], pp["W_J"], pp["peak_motor_speed_rpm"],
-                      t["ride"]["yca"], t["W_J"], t["peak_motor_speed_rpm"], t["improvement_over_passive_pct"]["yca"]])
-    md.append("\n**Electromechanical actuator, mu = 15 %, one design for all three tracks** (rho1 = rho3, rho4, k_t = "
-              "k_e, n, r_arm free; K_p, K_i as Table VI; limits 3000 rpm, 3.58 N m peak, 0.93 N m RMS, least "
-              "damping ratio 0.003):\n")
-    md.append(md_table(["track", "passive y_ca", "paper y_ca", "paper W_elec (J)", "paper peak rpm", "optimum y_ca",
-                        "optimum W_elec (J)", "optimum peak rpm", "optimum vs passive (%)"], erows))
-    de = em["design"]
-    md.append(f"\nDesign: k_t = {de['k_t']:.4g} N m/A, n = {de['n']:.4g} m/rad, r_arm = {de['r_arm']:.4g} ohm, "
-              f"c_eq = {de['c_eq']:.4g} N s/m, rho1 = rho3 = {de['rho1']:.4g}, rho4 = {de['rho4']:.4g}; active: "
-              f"{', '.join(em['active'])}; solver {'converged' if em['solver']['success'] else 'stopped at its iteration limit'} "
-              f"after {em['solver']['iterations']} iterations, KKT residual {em['kkt_residual']:.1e}. "
-              f"The paper's design (K_o, Table VI) is infeasible here: max violation "
-              f"{em['paper_design']['max_violation']:.3f} (normalised), its motor exceeds 3000 rpm on the rougher "
-              "stand-in tracks; the optimum pays for the speed limit (larger pitch n, lower c_eq) with ride.")
-    data["electromechanical"] = {"design": de, "objective": em["objective"], "active": em["active"],
-                                 "per_track": {n: {"yca": t["ride"]["yca"], "W_J": t["W_J"],
-                                                   "improvement_over_passive_pct": t["improvement_over_passive_pct"]["yca"]}
-                                               for n, t in em["per_track"].items()},
-                                 "paper_max_violation": em["paper_design"]["max_violation"],
-                                 "converged": em["solver"]["success"]}
+    try:
+        em = codesign_run(em_tracks, p, actuator_model="electromechanical", eta=0.35, mu=0.15, vary="rho13,rho4,k_t,n,r_arm",
+                          maxiter=15 if quick else 40, validate=[], out=out_dir / "electromechanical", exact_check=False)
+        erows = []
+        for n, t in em["per_track"].items():
+            pp = em["paper_design"]["per_track"][n]
+            erows.append([n, t["passive_ride"]["yca"], pp["ride"]["yca"], pp["W_J"], pp["peak_motor_speed_rpm"],
+                          t["ride"]["yca"], t["W_J"], t["peak_motor_speed_rpm"], t["improvement_over_passive_pct"]["yca"]])
+        md.append("\n**Electromechanical actuator, mu = 15 %, one design for all three tracks** (rho1 = rho3, rho4, k_t = "
+                  "k_e, n, r_arm free; K_p, K_i as Table VI; limits 3000 rpm, 3.58 N m peak, 0.93 N m RMS, least "
+                  "damping ratio 0.003):\n")
+        md.append(md_table(["track", "passive y_ca", "paper y_ca", "paper W_elec (J)", "paper peak rpm", "optimum y_ca",
+                            "optimum W_elec (J)", "optimum peak rpm", "optimum vs passive (%)"], erows))
+        de = em["design"]
+        md.append(f"\nDesign: k_t = {de['k_t']:.4g} N m/A, n = {de['n']:.4g} m/rad, r_arm = {de['r_arm']:.4g} ohm, "
+                  f"c_eq = {de['c_eq']:.4g} N s/m, rho1 = rho3 = {de['rho1']:.4g}, rho4 = {de['rho4']:.4g}; active: "
+                  f"{', '.join(em['active'])}; solver {'converged' if em['solver']['success'] else 'stopped at its iteration limit'} "
+                  f"after {em['solver']['iterations']} iterations, KKT residual {em['kkt_residual']:.1e}. "
+                  + (f"The paper's design (K_o, Table VI) is infeasible here: max violation "
+                     f"{em['paper_design']['max_violation']:.3f} (normalised; see its peak rpm above); the optimum pays "
+                     "for the limits with ride." if em["paper_design"]["max_violation"] > 1e-6 else
+                     "The paper's design (K_o, Table VI) is feasible here as well."))
+        data["electromechanical"] = {"design": de, "objective": em["objective"], "active": em["active"],
+                                     "per_track": {n: {"yca": t["ride"]["yca"], "W_J": t["W_J"],
+                                                       "improvement_over_passive_pct": t["improvement_over_passive_pct"]["yca"]}
+                                                   for n, t in em["per_track"].items()},
+                                     "paper_max_violation": em["paper_design"]["max_violation"],
+                                     "converged": em["solver"]["success"]}
+    except OptimizationError as e:
+        md.append(f"\n**Electromechanical actuator, mu = 15 %**: the optimiser ended infeasible: {e}")
+        data["electromechanical"] = {"error": str(e)}
+        em = None
 
-    # 5: vmapped design map on the first 1 km of section1
+    # 5: design map on the first 400 m of section1 (one compiled solve over the grid)
     s1 = tracks["section1"]
-    t1k = make_track(s1.distance[:4001], s1.lateral[:4001], name="section1-1km", provenance=dict(s1.provenance))
+    t1k = make_track(s1.distance[:1601], s1.lateral[:1601], name="section1-400m", provenance=dict(s1.provenance))
     dprob = Problem(p, DesignSpace.create(("rho13", "rho2", "rho4")), (t1k,))
-    etas = [0.2, 0.4] if quick else [0.15, 0.25, 0.35, 0.45]
-    mus = [0.0, 0.2] if quick else [0.0, 0.1, 0.2, 0.3]
-    progress(f"design map: {len(etas)} x {len(mus)} (eta, mu) optimisations in one vmapped solve")
-    dm = design_map(dprob, etas, mus)
+    etas = [0.2, 0.4] if quick else [0.15, 0.30, 0.45]
+    mus = [0.1] if quick else [0.0, 0.15, 0.30]
+    progress(f"design map: {len(etas)} x {len(mus)} (eta, mu) optimisations in one compiled solve (lax.map on CPU)")
+    dm = design_map(dprob, etas, mus, batch="auto")
     checks = []
     for (i, j) in ((0, 0), (len(etas) - 1, len(mus) - 1)):
         r = solve(dprob, etas[i], mus[j])
@@ -174,13 +192,14 @@ def run(out_dir, quick=False, progress=print):
             ax.text(100 * m, 100 * e, f"{dm['objective'][i, j]:.1f}", ha="center", va="center", color="w", fontsize=8)
     ax.set_xlabel("mu, storage loss (%)")
     ax.set_ylabel("eta, actuator loss (%)")
-    ax.set_title(f"Design map (Fig 4 as design): first 1 km of section1 (synthetic), passive {pas1k:.1f}", fontsize=9)
+    ax.set_title(f"Design map (Fig 4 as design): first 400 m of section1 (synthetic), passive {pas1k:.1f}",
+                 fontsize=9)
     save_figure(fig, out_dir / "design_map.png")
     plt.close(fig)
     data["design_map"] = {"eta": etas, "mu": mus, "objective": dm["objective"].tolist(), "checks": checks,
                           "passive_yca": pas1k}
-    md.append("\n**Design map** (first 1 km of section1; one vmapped augmented-Lagrangian solve for the whole grid), "
-              "best y_ca at W <= 0:\n")
+    md.append("\n**Design map** (first 400 m of section1; one compiled augmented-Lagrangian solve for the whole "
+              "grid: vmapped on accelerators, lax.map on CPU), best y_ca at W <= 0:\n")
     md.append(md_table(["eta \\ mu"] + [f"{100 * m:.0f} %" for m in mus],
                        [[f"{100 * e:.0f} %"] + [float(dm["objective"][i, j]) for j in range(len(mus))]
                         for i, e in enumerate(etas)]))
@@ -190,5 +209,5 @@ def run(out_dir, quick=False, progress=print):
               "\n\n![design map](optimised/design_map.png)")
     save_json(out_dir / "optimised.json", data)
     summ = {"section1_improvement_over_Ko_pct": per["section1"]["improvement_over_paper_pct"],
-            "em_self_powered_all": all(t["W_J"] <= 1e-6 for t in em["per_track"].values())}
+            "em_self_powered_all": em is not None and all(t["W_J"] <= 1e-6 for t in em["per_track"].values())}
     return {"markdown": "\n".join(md), "data": data, "summary": summ}

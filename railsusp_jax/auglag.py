@@ -22,6 +22,12 @@ import optax
 from .problem import Problem
 
 
+def LINESEARCH():
+    """Backtracking (Armijo) line search: a single while_loop without branches, so a vmapped
+    solve does not evaluate both sides of the zoom search's conditionals for every member."""
+    return optax.scale_by_backtracking_linesearch(max_backtracking_steps=30, store_grad=True)
+
+
 def _parts(fun, lo, hi, args, inner, penalty_growth, grad_tol, first_tol):
     """(cons, outer_step) of the method: shared by the scanned solve and the checkpointed loop."""
     lo, hi = jnp.asarray(lo), jnp.asarray(hi)
@@ -34,7 +40,7 @@ def _parts(fun, lo, hi, args, inner, penalty_growth, grad_tol, first_tol):
         f, c = cons(x)
         return f + (jnp.sum(jnp.maximum(0.0, lam + r * c) ** 2) - jnp.sum(lam**2)) / (2.0 * r)
 
-    opt = optax.lbfgs(memory_size=10, linesearch=optax.scale_by_zoom_linesearch(max_linesearch_steps=30))
+    opt = optax.lbfgs(memory_size=10, linesearch=LINESEARCH())
 
     def minimise(x, lam, r, tol):
         L = lambda z: lagrangian(z, lam, r)  # noqa: E731
@@ -127,17 +133,30 @@ def problem_solver(problem: Problem, outer: int = 12, inner: int = 100, penalty:
     return jax.jit(run)
 
 
-def design_map(problem: Problem, etas, mus, budget=0.0, x0=None, outer: int = 12, inner: int = 100) -> dict:
-    """Best design for every (eta, mu) of the grid by one vmapped augmented-Lagrangian solve.
+def design_map(problem: Problem, etas, mus, budget=0.0, x0=None, outer: int = 12, inner: int = 100,
+               batch: str = "vmap") -> dict:
+    """Best design for every (eta, mu) of the grid by one compiled augmented-Lagrangian solve.
 
-    Returns arrays of shape (len(etas), len(mus)): objective, design (raw values per
-    free variable), max violation and the energy constraint values."""
+    ``batch="vmap"``: one vmapped solve (every grid point in lock-step: the way to fill an
+    accelerator); ``"map"``: ``lax.map``, the points one after another in the same compiled
+    program - faster on a 2-core CPU, where the vmapped while-loops run at the pace of the
+    slowest point (measured: 2 points on 100 m of track, 92 s vmapped incl. ~40 s compile).
+    ``"auto"``: vmap on GPU/TPU, map on CPU. Returns arrays of shape (len(etas), len(mus)):
+    objective, x, design (raw values per free variable), max violation, c, multipliers."""
     etas, mus = np.asarray(etas, dtype=float), np.asarray(mus, dtype=float)
     E, M = np.meshgrid(etas, mus, indexing="ij")
     x0 = jnp.asarray(problem.space.x0() if x0 is None else x0)
     run = problem_solver(problem, outer, inner)
-    batched = jax.jit(jax.vmap(lambda e, m: run(x0, e, m, budget)))
-    res = batched(jnp.asarray(E.ravel()), jnp.asarray(M.ravel()))
+    if batch == "auto":
+        batch = "map" if jax.default_backend() == "cpu" else "vmap"
+    if batch == "vmap":
+        batched = jax.jit(jax.vmap(lambda e, m: run(x0, e, m, budget)))
+        res = batched(jnp.asarray(E.ravel()), jnp.asarray(M.ravel()))
+    elif batch == "map":
+        res = jax.jit(lambda em: jax.lax.map(lambda a: run(x0, a[0], a[1], budget), em))(
+            jnp.stack([jnp.asarray(E.ravel()), jnp.asarray(M.ravel())], axis=1))
+    else:
+        raise ValueError(f"batch={batch!r}: expected 'vmap', 'map' or 'auto'")
     shape = E.shape
     X = np.asarray(res["x"])
     c = np.asarray(res["c"])

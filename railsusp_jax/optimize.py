@@ -239,7 +239,11 @@ def pareto_front(problem: Problem, budgets_J, eta=0.35, mu=0.0, x0=None, method=
     out = []
     x = x0
     for b in budgets_J:
-        r = solve(problem, eta, mu, budget=float(b), x0=x, method=method)
+        try:
+            r = solve(problem, eta, mu, budget=float(b), x0=x, method=method)
+        except OptimizationError as e:  # e.g. a budget below the most any design can harvest
+            out.append({"budget_J": float(b), "infeasible": True, "message": str(e)})
+            continue
         x = r["x"]
         out.append(r)
         if progress is not None:

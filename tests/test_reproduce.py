@@ -7,7 +7,9 @@ from railsusp_jax.cli import main
 
 @pytest.mark.slow
 def test_reproduce_quick(tmp_path, capsys):
-    rc = main(["reproduce", "--quick", "--out", str(tmp_path)])
+    # the paper's experiments; "optimised" (issue #5) is covered by tests/test_optimize.py and test_codesign.py
+    rc = main(["reproduce", "--quick", "--out", str(tmp_path), "--only", "table1", "table2", "fig3", "fig4", "fig6",
+               "fig7", "section6", "comfort_spectral"])
     assert rc == 0
     report = (tmp_path / "report.md").read_text()
     for needle in ("Table I", "Table II", "Fig 3", "Fig 4", "Fig 6", "Fig 7", "Table III", "Table IV", "Fig 8", "Sperling",

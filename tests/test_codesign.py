@@ -1,0 +1,69 @@
+"""railsusp optimize: JSON contract, checkpoint after every iteration, interrupted run + --resume."""
+
+import json
+
+import pytest
+
+from railsusp_jax import codesign
+from railsusp_jax.cli import main
+from railsusp_jax.track import write_track
+
+
+@pytest.fixture(scope="module")
+def short_csv(tmp_path_factory, short_track):
+    path = tmp_path_factory.mktemp("tracks") / "short.csv"
+    write_track(path, short_track)
+    return path
+
+
+def test_cli_json_contract(short_csv, tmp_path, capsys):
+    out = tmp_path / "run"
+    rc = main(["optimize", "--tracks", str(short_csv), "--vary", "rho", "--eta", "0.35", "--mu", "0",
+               "--validate", "none", "--out", str(out), "--json", "--quiet"])
+    assert rc == 0
+    res = json.loads(capsys.readouterr().out)
+    assert set(res["design"]) >= {"rho1", "rho2", "rho3", "rho4"}
+    assert isinstance(res["objective"], float)
+    assert "W[short]" in res["constraints"] and res["constraints"]["W[short]"]["active"]
+    assert res["per_track"]["short"]["W_J"] <= 1e-6
+    for f in ("optimize.json", "checkpoint.json", "history.csv", "convergence.png"):
+        assert (out / f).exists()
+    ck = json.loads((out / "checkpoint.json").read_text())
+    assert ck["finished"] and len(ck["history"]) == len(res["history"])
+
+
+def test_interrupted_run_resumes_to_the_same_optimum(short_track, tmp_path):
+    full = codesign.run([short_track], vary="rho13,rho4", validate=[], exact_check=False)
+
+    def interrupt(e):
+        if e["iteration"] == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        codesign.run([short_track], vary="rho13,rho4", validate=[], out=tmp_path, progress=interrupt)
+    ck = json.loads((tmp_path / "checkpoint.json").read_text())
+    assert len(ck["history"]) == 4 and not ck["finished"]  # iterations 0..3 are kept
+    res = codesign.run([short_track], vary="rho13,rho4", validate=[], out=tmp_path, resume=True, exact_check=False)
+    assert res["history"][:4] == [{k: v for k, v in h.items() if k != "x"} for h in ck["history"]]
+    assert res["objective"] == pytest.approx(full["objective"], rel=1e-7)
+    for k in ("rho1", "rho4"):
+        assert res["design"][k] == pytest.approx(full["design"][k], rel=1e-4)
+
+
+def test_resume_refuses_other_problem(short_track, tmp_path):
+    from railsusp_jax.optimize import OptimizationError
+    try:  # two iterations may end infeasible (an error), the checkpoint is written either way
+        codesign.run([short_track], vary="rho13,rho4", validate=[], out=tmp_path, maxiter=2, exact_check=False)
+    except OptimizationError:
+        pass
+    with pytest.raises(ValueError, match="different problem"):
+        codesign.run([short_track], vary="rho13,rho4", eta=0.30, validate=[], out=tmp_path, resume=True)
+    with pytest.raises(ValueError, match="--resume needs --out"):
+        codesign.run([short_track], resume=True)
+
+
+def test_cli_errors_name_the_problem(capsys):
+    assert main(["optimize", "--tracks", "section1", "--vary", "rho,kt"]) == 2
+    assert "unknown design variable 'kt'" in capsys.readouterr().err
+    assert main(["optimize", "--tracks", "section1", "--vary", "k_t"]) == 2
+    assert "no actuator parameters" in capsys.readouterr().err
