@@ -104,7 +104,7 @@ def run(out_dir, quick=False, progress=print):
     progress(f"Pareto front: {len(budgets)} energy budgets")
     front = pareto_front(prob1, budgets, 0.35, 0.0, x0=x_s)
     infeasible = [r["budget_J"] for r in front if r.get("infeasible")]
-    fr = [[b, r["objective"], 10.0 * r["c"][0], r["solver_multipliers"][0]] for b, r in zip(budgets, front)
+    fr = [[b, r["objective"], 10.0 * r["c"][0] + b, r["solver_multipliers"][0]] for b, r in zip(budgets, front)
           if not r.get("infeasible")]
     write_csv(out_dir / "pareto.csv", ["budget_J", "yca_mm_s2", "W_J", "energy_multiplier"], fr)
     data["pareto"] = fr
@@ -128,28 +128,30 @@ def run(out_dir, quick=False, progress=print):
               "\n\n![pareto](optimised/pareto.png)")
 
     # 4: electromechanical, mu = 15 %, all three tracks at once
-    if quick:
-        em_tracks = [make_track(t.distance[:1601], t.lateral[:1601], name=f"{t.name}-400m",
+    if quick:  # 200 m of each track, three design variables (the unit test's problem)
+        em_tracks = [make_track(t.distance[:801], t.lateral[:801], name=f"{t.name}-200m",
                                 provenance=dict(t.provenance)) for t in tracks.values()]
-    else:
+        em_vary, em_iter = "rho4,k_t,n", 60
+    else:  # the full tracks; SLSQP needed 130 iterations (~6.5 min on 2 cores) to converge here
         em_tracks = list(tracks.values())
+        em_vary, em_iter = "rho13,rho4,k_t,n,r_arm", 160
     progress(f"electromechanical, mu 15 %: one design for {len(em_tracks)} tracks (46-state loop)")
     try:
-        em = codesign_run(em_tracks, p, actuator_model="electromechanical", eta=0.35, mu=0.15, vary="rho13,rho4,k_t,n,r_arm",
-                          maxiter=15 if quick else 40, validate=[], out=out_dir / "electromechanical", exact_check=False)
+        em = codesign_run(em_tracks, p, actuator_model="electromechanical", eta=0.35, mu=0.15, vary=em_vary,
+                          maxiter=em_iter, validate=[], out=out_dir / "electromechanical", exact_check=False)
         erows = []
         for n, t in em["per_track"].items():
             pp = em["paper_design"]["per_track"][n]
             erows.append([n, t["passive_ride"]["yca"], pp["ride"]["yca"], pp["W_J"], pp["peak_motor_speed_rpm"],
                           t["ride"]["yca"], t["W_J"], t["peak_motor_speed_rpm"], t["improvement_over_passive_pct"]["yca"]])
-        md.append("\n**Electromechanical actuator, mu = 15 %, one design for all three tracks** (rho1 = rho3, rho4, k_t = "
-                  "k_e, n, r_arm free; K_p, K_i as Table VI; limits 3000 rpm, 3.58 N m peak, 0.93 N m RMS, least "
+        md.append(f"\n**Electromechanical actuator, mu = 15 %, one design for all three tracks** (free: {em_vary}; "
+                  "k_e = k_t; K_p, K_i as Table VI; limits 3000 rpm, 3.58 N m peak, 0.93 N m RMS, least "
                   "damping ratio 0.003):\n")
         md.append(md_table(["track", "passive y_ca", "paper y_ca", "paper W_elec (J)", "paper peak rpm", "optimum y_ca",
                             "optimum W_elec (J)", "optimum peak rpm", "optimum vs passive (%)"], erows))
         de = em["design"]
         md.append(f"\nDesign: k_t = {de['k_t']:.4g} N m/A, n = {de['n']:.4g} m/rad, r_arm = {de['r_arm']:.4g} ohm, "
-                  f"c_eq = {de['c_eq']:.4g} N s/m, rho1 = rho3 = {de['rho1']:.4g}, rho4 = {de['rho4']:.4g}; active: "
+                  f"c_eq = {de['c_eq']:.4g} N s/m, rho1 = {de['rho1']:.4g}, rho3 = {de['rho3']:.4g}, rho4 = {de['rho4']:.4g}; active: "
                   f"{', '.join(em['active'])}; solver {'converged' if em['solver']['success'] else 'stopped at its iteration limit'} "
                   f"after {em['solver']['iterations']} iterations, KKT residual {em['kkt_residual']:.1e}. "
                   + (f"The paper's design (K_o, Table VI) is infeasible here: max violation "
@@ -205,7 +207,7 @@ def run(out_dir, quick=False, progress=print):
                         for i, e in enumerate(etas)]))
     md.append("\nChecked against single SLSQP optimisations: "
               + "; ".join(f"(eta {c[0]:.2f}, mu {c[1]:.2f}): {c[2]:.5f} vs {c[3]:.5f}, |d log x| {c[4]:.1e}"
-                          for c in checks) + f". Passive on this kilometre: {pas1k:.2f} mm/s^2."
+                          for c in checks) + f". Passive on these 400 m: {pas1k:.2f} mm/s^2."
               "\n\n![design map](optimised/design_map.png)")
     save_json(out_dir / "optimised.json", data)
     summ = {"section1_improvement_over_Ko_pct": per["section1"]["improvement_over_paper_pct"],
