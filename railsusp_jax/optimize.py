@@ -53,6 +53,10 @@ class _Evaluator:
         self._jac = jax.jit(lambda x, e, m, b: problem.jacobian(x, e, m, b))
         self._key, self._val, self._bad = None, None, False
         self.calls = 0
+        # c of the stability constraint at which the loop is unstable (max Re >= 0): its simulation is
+        # meaningless (a blow-up, finite or not) and the point is rejected like a NaN
+        self._i_stab = 1 + problem.constraint_names().index("stability")
+        self._c_unstable = 10.0 * problem.limits.stability_margin
         self.rejected = 0
         self.scale = 1.0
 
@@ -61,7 +65,7 @@ class _Evaluator:
         if key != self._key:
             v, J = self._jac(jnp.asarray(x, dtype=jnp.float64), self.eta, self.mu, self.budget)
             v, J = np.array(v), np.array(J)
-            self._bad = not (np.all(np.isfinite(v)) and np.all(np.isfinite(J)))
+            self._bad = not (np.all(np.isfinite(v)) and np.all(np.isfinite(J))) or v[self._i_stab] >= self._c_unstable
             if self._bad:
                 self.rejected += 1
                 v = np.concatenate([[1e6 * max(abs(v[0]), 1.0) if np.isfinite(v[0]) else 1e12],
@@ -81,7 +85,7 @@ class _Evaluator:
         v, J = self.raw(x)
         if self._bad:
             design = self.problem.space.describe(x, self.problem.actuator_model)
-            raise FloatingPointError(f"non-finite objective/constraint (unstable loop?) at design {design}")
+            raise FloatingPointError(f"unstable closed loop or non-finite objective/constraint at design {design}")
         return v, J
 
 
