@@ -191,11 +191,15 @@ def fitted_multipliers(x, J, c, lo, hi, active_tol=ACTIVE_TOL):
     if active.any() and free.any():
         sol, _ = scipy.optimize.nnls(G[active][:, free].T, -gf[free])
         lam[active] = sol
+    return lam, _projected_residual(x, gf, G, lam, lo, hi)
+
+
+def _projected_residual(x, gf, G, lam, lo, hi) -> float:
+    """|grad f + G' lambda| / |grad f|; at a lower bound grad L >= 0 is stationary, at an upper bound <= 0."""
     r = gf + G.T @ lam
-    # bounds: at a lower bound grad L >= 0 is stationary, at an upper bound <= 0
     r = np.where(x <= lo + 1e-9, np.minimum(r, 0.0), r)
     r = np.where(x >= hi - 1e-9, np.maximum(r, 0.0), r)
-    return lam, float(np.linalg.norm(r) / max(np.linalg.norm(gf), 1e-300))
+    return float(np.linalg.norm(r) / max(np.linalg.norm(gf), 1e-300))
 
 
 def kkt_residual(result: dict, multipliers=None) -> float:
@@ -203,10 +207,7 @@ def kkt_residual(result: dict, multipliers=None) -> float:
     x, J = np.asarray(result["x"]), np.asarray(result["jacobian"])
     lam = result["multipliers"] if multipliers is None else np.asarray(multipliers)
     lo, hi = result["log_bounds"]
-    r = J[0] + J[1:].T @ lam
-    r = np.where(x <= lo + 1e-9, np.minimum(r, 0.0), r)
-    r = np.where(x >= hi - 1e-9, np.maximum(r, 0.0), r)
-    return float(np.linalg.norm(r) / np.linalg.norm(J[0]))
+    return _projected_residual(x, J[0], J[1:], lam, lo, hi)
 
 
 def finish(problem: Problem, x, v, J, eta, mu, budget) -> dict:

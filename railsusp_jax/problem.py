@@ -122,16 +122,6 @@ class Problem:
             out["W"] = eq17_energy(U, zd, res.dt, self.space.c_eq_of(x), mu, self.smooth_width, res.mask)["W"]
         return out
 
-    def closed_loop_eigenvalues(self, x, K=None, act=None, forward_mode=False):
-        K = design_gain(self.p, self.space.rho_of(x), forward_mode) if K is None else K
-        if self.actuator_model == "electromechanical":
-            act = self.space.actuator_of(x) if act is None else act
-            A = electromechanical_system(self.p, act, K).A
-        else:
-            A0, B, *_ = active_plant(self.p)
-            A = A0 - B @ K
-        return jnp.linalg.eigvals(A)
-
     def closed_loop_matrix(self, x, K=None, act=None, forward_mode=False):
         K = design_gain(self.p, self.space.rho_of(x), forward_mode) if K is None else K
         if self.actuator_model == "electromechanical":
@@ -139,9 +129,6 @@ class Problem:
             return electromechanical_system(self.p, act, K).A
         A0, B, *_ = active_plant(self.p)
         return A0 - B @ K
-
-    def spectral_abscissa(self, x, K=None, act=None, forward_mode=False):
-        return stability_measures(self.closed_loop_matrix(x, K, act, forward_mode))[0]
 
     def measures(self, x, eta=0.35, mu=0.0, forward_mode=False):
         """Per-track measures (SI; stacked over tracks) and the spectral abscissa.
