@@ -1,27 +1,56 @@
 """railsusp_jax: differentiable design of self-powered active lateral secondary
-suspensions for railway vehicles (Wang, Mei, Zhang, Li).
+suspensions for railway vehicles (after Wang, Mei, Zhang, Li, "Self-powered Active
+Lateral Secondary Suspension for Railway Vehicles").
 
 Importing the package switches JAX to float64 (``jax_enable_x64``): LQR weights
 of 1e-11 and stiffnesses of 1e7 meet in the same Riccati equation.
+
+Layers, each a subpackage that imports only the ones before it:
+model -> control -> track -> simulate -> metrics -> design -> studies -> cli.
+The names below are the public API; ``CoDesignProblem``, ``optimize`` and
+``OptimizeResult`` load the design layer (scipy.optimize, optax) on first use.
 """
 
 import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 
-from .params import VehicleParams, load_config  # noqa: E402
-from .vehicle import VehicleModel, build_model, state_space  # noqa: E402
-from .track import Track, load_track, bundled_track, synthesize_track  # noqa: E402
+from .control import (K_FRUGAL_RHO, K_O_RHO, LQRSolution, OutputWeights, RiccatiError,  # noqa: E402
+                      SwitchingSettings, close_loop, lqr, lqr_design, switching_system)
+from .metrics import (ActuatorDuty, Deflections, EnergyFlows, RideIndices, actuator_duty, deflections,  # noqa: E402
+                      electrical_energy, energy, eq14_from_works, mechanical_works, ride)
+from .model import (ActuatorParams, LTISystem, VehicleModel, VehicleParams, active_plant, build_model,  # noqa: E402
+                    load_config, passive, state_space)
+from .simulate import Simulation, simulate  # noqa: E402
+from .track import Track, bundled_track, load_track, synthesize_track, write_track  # noqa: E402
+
+_LAZY = {"CoDesignProblem": "design", "optimize": "design", "OptimizeResult": "design", "DesignSpace": "design",
+         "Limits": "design"}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module 'railsusp_jax' has no attribute {name!r}")
+
 
 __all__ = [
-    "VehicleParams",
-    "load_config",
-    "VehicleModel",
-    "build_model",
-    "state_space",
-    "Track",
-    "load_track",
-    "bundled_track",
-    "synthesize_track",
+    # model
+    "VehicleParams", "ActuatorParams", "load_config", "VehicleModel", "build_model", "state_space", "LTISystem",
+    "active_plant", "passive",
+    # control
+    "OutputWeights", "LQRSolution", "lqr_design", "lqr", "RiccatiError", "close_loop", "K_O_RHO", "K_FRUGAL_RHO",
+    "SwitchingSettings", "switching_system",
+    # track
+    "Track", "bundled_track", "load_track", "synthesize_track", "write_track",
+    # simulate
+    "Simulation", "simulate",
+    # metrics
+    "RideIndices", "ride", "Deflections", "deflections", "EnergyFlows", "energy", "eq14_from_works",
+    "mechanical_works", "electrical_energy", "ActuatorDuty", "actuator_duty",
+    # design (lazy)
+    "CoDesignProblem", "optimize", "OptimizeResult", "DesignSpace", "Limits",
 ]
-__version__ = "0.1.0"
+__version__ = "0.2.0"

@@ -1,6 +1,6 @@
 """Time-domain simulation of track-driven vehicle systems: one interface, two engines.
 
-Track input (ERRATA conventions): wheelset i sees y_r(s_lead - d_i) with
+Track input (conventions: docs/conventions.md): wheelset i sees y_r(s_lead - d_i) with
 d = [0, 2a, 2l, 2l + 2a] (wheelset 1 leads), zero before the track's first sample.
 The run goes from t = 0 until the leading wheelset reaches the track's end. The
 simulation grid is the track's distance grid, s_k = s_0 + k ds, so t_k = k ds / V
@@ -25,31 +25,26 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from .params import VehicleParams
-from .system import LTISystem
-from .track import Track
+from ..model import LTISystem, VehicleParams
+from ..track import Track
 
 
-def wheelset_offsets(p: VehicleParams) -> jnp.ndarray:
-    """d = [0, 2a, 2l, 2l + 2a] (m): distance of each wheelset behind the leading one."""
-    a, l = p.half_wheelbase, p.bogie_pivot_half_spacing
-    return jnp.stack([0.0 * a, 2 * a, 2 * l, 2 * l + 2 * a])
-
-
-def wheelset_inputs(track: Track, p: VehicleParams, substeps: int = 1):
+def wheelset_inputs(track: Track, system, substeps: int = 1):
     """Track input samples w (N+1, 4) in m on the simulation grid, and dt (s).
 
-    ``substeps`` refines the grid (ds / substeps); the track is linear between its
-    samples, so the refined input is still exact for the FOH engine.
+    ``system`` supplies the speed and the wheelset offsets (any system, or the
+    VehicleParams it was built from). ``substeps`` refines the grid (ds / substeps); the
+    track is linear between its samples, so the refined input is still exact for the
+    FOH engine.
     """
     s = jnp.asarray(track.distance)
     y = jnp.asarray(track.lateral)
     ds = track.spacing / substeps
     n = (len(track.distance) - 1) * substeps
     s_lead = s[0] + ds * jnp.arange(n + 1)
-    d = wheelset_offsets(p)
+    d = system.wheelset_offsets if isinstance(system, VehicleParams) else system.offsets
     w = jax.vmap(lambda di: jnp.interp(s_lead - di, s, y, left=0.0, right=y[-1]), out_axes=1)(d)
-    dt = ds / p.speed
+    dt = ds / system.speed
     return w, dt
 
 
@@ -90,8 +85,11 @@ def foh_discretize(A: jnp.ndarray, E: jnp.ndarray, dt):
     return Phi, ex[:n, n:n + m] * d[:, None], ex[:n, n + m:] * d[:, None]
 
 
-class SimResult(eqx.Module):
-    """Sampled outputs ``y`` (N+1, n_out), final state, time step; ``outputs`` names columns."""
+class Simulation(eqx.Module):
+    """A run: sampled outputs ``y`` (N+1, n_out), final state, time step (s), speed (m/s).
+
+    ``sim["yc_dd"]`` is one output column (``outputs`` names them, SI units); ``mask``
+    marks the valid samples of a run over a zero-padded track (None: all count)."""
 
     y: jnp.ndarray
     x_final: jnp.ndarray
@@ -99,6 +97,7 @@ class SimResult(eqx.Module):
     outputs: tuple[str, ...] = eqx.field(static=True)
     #: valid samples of a padded run (bool array) or None: every sample counts
     mask: jnp.ndarray | None = None
+    speed: jnp.ndarray | None = None
 
     def __getitem__(self, name: str) -> jnp.ndarray:
         return self.y[:, self.outputs.index(name)]
@@ -107,11 +106,24 @@ class SimResult(eqx.Module):
     def t(self) -> jnp.ndarray:
         return self.dt * jnp.arange(self.y.shape[0])
 
+    @property
+    def n_valid(self) -> int:
+        """Number of valid samples (host side)."""
+        return int(self.y.shape[0]) if self.mask is None else int(jnp.sum(self.mask))
+
+    def valid(self, x):
+        """The valid samples of an array sampled like this run (host side)."""
+        return x if self.mask is None else x[: self.n_valid]
+
+
+#: the name used before the library redesign
+SimResult = Simulation
+
 
 class FOHSimulator(eqx.Module):
     """Exact FOH discretisation + ``lax.scan`` (linear time-invariant systems)."""
 
-    def __call__(self, system: LTISystem, w: jnp.ndarray, dt, x0=None) -> SimResult:
+    def __call__(self, system: LTISystem, w: jnp.ndarray, dt, x0=None) -> Simulation:
         Phi, G0, G1 = foh_discretize(system.A, system.E, dt)
         drive = w[:-1] @ (G0 - G1).T + w[1:] @ G1.T  # (N, n)
         x0 = jnp.zeros(system.A.shape[0]) if x0 is None else x0
@@ -123,7 +135,7 @@ class FOHSimulator(eqx.Module):
         xf, xs = jax.lax.scan(step, x0, drive)
         X = jnp.concatenate([x0[None], xs])
         Y = X @ system.C.T + w @ system.D.T
-        return SimResult(y=Y, x_final=xf, dt=jnp.asarray(dt), outputs=system.outputs)
+        return Simulation(y=Y, x_final=xf, dt=jnp.asarray(dt), outputs=system.outputs)
 
 
 class DiffraxSimulator(eqx.Module):
@@ -137,7 +149,7 @@ class DiffraxSimulator(eqx.Module):
     #: smooth function of the parameters (used for finite-difference gradient checks)
     fixed: bool = eqx.field(static=True, default=False)
 
-    def __call__(self, system, w: jnp.ndarray, dt, x0=None) -> SimResult:
+    def __call__(self, system, w: jnp.ndarray, dt, x0=None) -> Simulation:
         """``system`` is an LTISystem or any module with ``vector_field(t, x, w)``,
         ``output(X, W)``, ``n_states`` and ``outputs`` (e.g. saturated actuators)."""
         n = w.shape[0]
@@ -160,7 +172,7 @@ class DiffraxSimulator(eqx.Module):
         )
         X = sol.ys
         Y = system.output(X, w)
-        return SimResult(y=Y, x_final=X[-1], dt=jnp.asarray(dt), outputs=system.outputs)
+        return Simulation(y=Y, x_final=X[-1], dt=jnp.asarray(dt), outputs=system.outputs)
 
 
 ENGINES = {"foh": FOHSimulator, "diffrax": DiffraxSimulator}
@@ -182,12 +194,21 @@ def valid_mask(track: Track, n: int, substeps: int = 1):
     return jnp.arange(n) < (track.n_valid - 1) * substeps + 1
 
 
-def simulate(system, track: Track, p: VehicleParams, engine: str = "auto", substeps: int = 1,
-             simulator=None) -> SimResult:
-    """Run ``system`` over ``track`` at speed ``p.speed`` (FOH for LTI systems, diffrax otherwise)."""
-    w, dt = wheelset_inputs(track, p, substeps)
+def simulate(system, track: Track, *, engine: str = "auto", substeps: int = 1, simulator=None,
+             x0=None) -> Simulation:
+    """Run ``system`` over ``track`` at the speed it was built for.
+
+    ``engine``: "foh" (exact for linear systems), "diffrax" (adaptive Runge-Kutta; the
+    only one for nonlinear loops) or "auto" (FOH for linear systems). The run starts from
+    ``system.initial_state()`` unless ``x0`` is given."""
+    w, dt = wheelset_inputs(track, system, substeps)
     if simulator is None:
         simulator = get_simulator(engine, nonlinear=not isinstance(system, LTISystem))
-    res = simulator(system, w, dt)
+    elif engine != "auto":
+        raise ValueError("give an engine name or a simulator, not both")
+    if isinstance(simulator, FOHSimulator) and not isinstance(system, LTISystem):
+        raise ValueError(f"the FOH engine needs a linear system; {type(system).__name__} is nonlinear (use diffrax)")
+    res = simulator(system, w, dt, x0=system.initial_state() if x0 is None else x0)
+    res = eqx.tree_at(lambda r: r.speed, res, jnp.asarray(system.speed), is_leaf=lambda x: x is None)
     mask = valid_mask(track, w.shape[0], substeps)
     return res if mask is None else eqx.tree_at(lambda r: r.mask, res, mask, is_leaf=lambda x: x is None)

@@ -1,6 +1,7 @@
 """17-DOF lateral vehicle model, eqs (1)-(9), assembled from suspension elements.
 
-Rather than transcribing eqs (1)-(8) (ERRATA 1), M, C, K are assembled from
+Rather than transcribing eqs (1)-(8) (their printed stiffness brackets carry h_tp
+thetadot where h_tp theta is meant; docs/conventions.md), M, C, K are assembled from
 elements. Each suspension element has a deflection ``delta = g . q`` that is linear
 in the generalised coordinates, and contributes ``k g g^T`` to K and ``c g g^T``
 to C (potential energy k delta^2 / 2). The linear Kalker creep forces add the
@@ -20,7 +21,7 @@ Equations of motion: M qddot + C qdot + K q = S_u u + S_w w, with u = [U_1, U_2]
 wheelset). The actuator force U_i acts along the secondary lateral deflection
 z_i = g_sy,i . q (body point minus bogie point at the secondary lateral height),
 so the power the actuator delivers to the vehicle is U_i zdot_i (eq 14). The
-passive vehicle has U_i = -C_sy zdot_i (ERRATA 2).
+passive vehicle has U_i = -C_sy zdot_i (see docs/conventions.md).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from __future__ import annotations
 import equinox as eqx
 import jax.numpy as jnp
 
-from .params import VehicleParams
+from ._params import VehicleParams
 
 DOF_NAMES = (
     "y_c", "psi_c", "theta_c",

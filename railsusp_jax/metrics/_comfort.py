@@ -87,13 +87,11 @@ def sperling_from_psd(f, S):
 
 
 def comfort_indices(res) -> dict:
-    """JSON-ready comfort block for a SimResult (lateral: y_c, y_c1, y_c2)."""
-    from .study import valid
-
+    """JSON-ready comfort block for a Simulation (lateral: y_c, y_c1, y_c2)."""
     dt = float(res.dt)
     out = {}
     for key, name in (("yc", "yc_dd"), ("yc1", "yc1_dd"), ("yc2", "yc2_dd")):
-        y = valid(res, res[name])
+        y = res.valid(res[name])
         aw = wd_weighted(y, dt)
         cc = continuous_comfort(y, dt)
         out[key] = {"wd_rms_m_s2": float(jnp.sqrt(jnp.mean(aw**2))),

@@ -3,7 +3,7 @@
 Per actuator the states are a = [i_a, theta_m, thetadot_m, x_m, xdot_m, s] with
 s = integral of the force error. With x_act = z_i (relative lateral displacement
 across actuator i, body minus bogie, the same coordinate the ideal force U_i acts
-along; see :mod:`railsusp_jax.vehicle`):
+along; see :mod:`railsusp_jax.model`):
 
     di_a/dt      = (-r_arm i_a - k_e thetadot_m + v_a) / l_arm
     J_m thetaddot_m = k_t i_a - c_m thetadot_m - k_m n^2 theta_m + k_m n x_m
@@ -11,42 +11,22 @@ along; see :mod:`railsusp_jax.vehicle`):
     f_act        = k_sc x_m + c_sc xdot_m - k_sc x_act - c_sc xdot_act      (force on the vehicle, along z_i)
 
 PI force control: e = f_demand - f_act with f_demand = -K x (vehicle states),
-v_a = K_p e + K_i s, ds/dt = e. The paper gives K_p = 6.0, K_i = 0.5 without units;
+v_a = K_P e + K_I s, ds/dt = e. The paper gives K_P = 6.0, K_I = 0.5 without units;
 they are read as V/N and V/(N s).
 
 Electrical power per actuator: P_a = v_a i_a (W), regenerated parts scaled by
 (1 - mu). Eq (17) approximation: P ~ f^2 / c_eq + xdot f with
-c_eq = (k_t / n)^2 / r_arm (ERRATA 6: Table VI gives 7.73e4 N s/m).
+c_eq = (k_t / n)^2 / r_arm (Table VI gives 7.73e4 N s/m).
 """
 
 from __future__ import annotations
-
-import dataclasses
-import math
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from .params import VehicleParams
-from .system import LTISystem, VEHICLE_OUTPUTS, active_plant
-from .vehicle import NQ, NX, build_model
+from ..model import NQ, NX, VEHICLE_OUTPUTS, ActivePlant, ActuatorParams, LTISystem
 
-ACTUATOR_INFO = {
-    "screw_mass": ("m_sc", "kg"),
-    "screw_stiffness": ("k_sc", "N/m"),
-    "screw_damping": ("c_sc", "N s/m"),
-    "motor_series_stiffness": ("k_m", "N/m"),
-    "motor_damping": ("c_m", "N m s/rad"),
-    "motor_inertia": ("J_m", "kg m^2"),
-    "screw_pitch": ("n", "m/rad"),
-    "torque_constant": ("k_t", "N m/A"),
-    "back_emf_constant": ("k_e", "V s/rad"),
-    "winding_inductance": ("l_arm", "H"),
-    "winding_resistance": ("r_arm", "ohm"),
-    "pi_proportional_gain": ("K_p", "V/N"),
-    "pi_integral_gain": ("K_i", "V/(N s)"),
-}
 NA = 6  # states per actuator
 NX_EM = NX + 2 * NA  # 46
 EM_OUTPUTS = VEHICLE_OUTPUTS + (
@@ -54,71 +34,14 @@ EM_OUTPUTS = VEHICLE_OUTPUTS + (
 )
 
 
-class ActuatorParams(eqx.Module):
-    """Table VI (SI). ``screw_pitch`` n defaults to Table VI's 7.96e-4 m/rad (text: 7.71e-4, ERRATA 6)."""
-
-    screw_mass: float = 2.0  #: m_sc
-    screw_stiffness: float = 1.8e5  #: k_sc
-    screw_damping: float = 1.2e3  #: c_sc
-    motor_series_stiffness: float = 1.0e7  #: k_m
-    motor_damping: float = 8.0e-5  #: c_m
-    motor_inertia: float = 3.67e-4  #: J_m
-    screw_pitch: float = 7.96e-4  #: n
-    torque_constant: float = 0.297  #: k_t (Table VI "k_r")
-    back_emf_constant: float = 0.297  #: k_e
-    winding_inductance: float = 3.7e-3  #: l_arm
-    winding_resistance: float = 1.8  #: r_arm
-    pi_proportional_gain: float = 6.0  #: K_p (V/N)
-    pi_integral_gain: float = 0.5  #: K_i (V/(N s))
-
-    @property
-    def c_eq(self):
-        """c_eq = (k_t / n)^2 / r_arm (eq 17), N s/m."""
-        return (self.torque_constant / self.screw_pitch) ** 2 / self.winding_resistance
-
-    def replace(self, **changes) -> "ActuatorParams":
-        unknown = set(changes) - set(ACTUATOR_INFO)
-        if unknown:
-            raise KeyError(f"unknown actuator parameter(s) {sorted(unknown)}; known: {sorted(ACTUATOR_INFO)}")
-        new = dataclasses.replace(self, **changes)
-        return validate_actuator(new, "ActuatorParams.replace")
-
-
-def validate_actuator(a: ActuatorParams, source: str) -> ActuatorParams:
-    for name in ACTUATOR_INFO:
-        v = getattr(a, name)
-        try:
-            v = float(v)
-        except Exception:
-            continue
-        nonneg = name in ("motor_damping", "screw_damping", "pi_integral_gain")
-        if not math.isfinite(v) or (v < 0 if nonneg else v <= 0):
-            raise ValueError(f"{source}: actuator '{name}' ({ACTUATOR_INFO[name][0]}, {ACTUATOR_INFO[name][1]}) "
-                             f"must be {'>= 0' if nonneg else '> 0'} and finite, got {v}")
-    return a
-
-
-def actuator_from_dict(values: dict, source: str = "config") -> ActuatorParams:
-    unknown = sorted(set(values) - set(ACTUATOR_INFO))
-    if unknown:
-        raise ValueError(f"{source}: unknown actuator parameter(s) {unknown}; expected some of: "
-                         f"{', '.join(sorted(ACTUATOR_INFO))}")
-    bad = [k for k, v in values.items() if isinstance(v, bool) or not isinstance(v, (int, float))]
-    if bad:
-        raise ValueError(f"{source}: actuator parameter(s) {bad} must be numbers")
-    return validate_actuator(dataclasses.replace(ActuatorParams(), **{k: float(v) for k, v in values.items()}),
-                             source)
-
-
-def electromechanical_system(p: VehicleParams, act: ActuatorParams, K: jnp.ndarray) -> LTISystem:
-    """Vehicle (34) + two actuators (2 x 6) = 46 states, driven by the track.
+def electromechanical_system(plant: ActivePlant, act: ActuatorParams, K: jnp.ndarray) -> LTISystem:
+    """Vehicle (34) + two actuators (2 x 6) = 46 states, driven by the track (use :func:`close_loop`).
 
     Outputs: the vehicle outputs (U_i = f_act,i), then f_demand, v_a, i_a and the
     motor speed thetadot_m per actuator.
     """
-    model = build_model(p)
-    A, B, F, Cx, Du, Dw = active_plant(p, model)
-    G = model.G_secondary  # z = G q
+    A, B, F, Cx, Du, Dw = plant
+    G = plant.G_secondary  # z = G q
     n_tot = NX_EM
     Z = jnp.zeros((2, NQ))
     Cz = jnp.concatenate([G, Z], axis=1)  # z_i from x
@@ -172,7 +95,7 @@ def electromechanical_system(p: VehicleParams, act: ActuatorParams, K: jnp.ndarr
     Wm = jnp.zeros((2, n_tot)).at[0, sel(0, 2)].set(1.0).at[1, sel(1, 2)].set(1.0)
     C = jnp.concatenate([Cveh, Cf, Cfd, Cv, Ia, Wm])
     D = jnp.concatenate([Dw, jnp.zeros((C.shape[0] - Dw.shape[0], 4))])
-    return LTISystem(A=Abig, E=Ebig, C=C, D=D, outputs=EM_OUTPUTS)
+    return LTISystem(A=Abig, E=Ebig, C=C, D=D, speed=plant.speed, offsets=plant.offsets, outputs=EM_OUTPUTS)
 
 
 class SaturatedEMSystem(eqx.Module):
@@ -201,6 +124,17 @@ class SaturatedEMSystem(eqx.Module):
         return self.lin.outputs
 
     @property
+    def speed(self):
+        return self.lin.speed
+
+    @property
+    def offsets(self):
+        return self.lin.offsets
+
+    def initial_state(self):
+        return self.lin.initial_state()
+
+    @property
     def n_states(self):
         return self.lin.n_states
 
@@ -226,9 +160,10 @@ class SaturatedEMSystem(eqx.Module):
         return Y.at[:, cols].set(V)
 
 
-def saturated_system(p: VehicleParams, act: ActuatorParams, K, voltage_limit=jnp.inf,
+def saturated_system(plant: ActivePlant, act: ActuatorParams, K, voltage_limit=jnp.inf,
                      current_limit=jnp.inf) -> SaturatedEMSystem:
-    lin = electromechanical_system(p, act, K)
+    """The 46-state loop with voltage/current limits (use :func:`close_loop` with limits)."""
+    lin = electromechanical_system(plant, act, K)
     k = lin.outputs.index("v_a1")
     return SaturatedEMSystem(lin=lin, v_rows=lin.C[k:k + 2], l_arm=jnp.asarray(act.winding_inductance),
                              r_arm=jnp.asarray(act.winding_resistance), k_e=jnp.asarray(act.back_emf_constant),

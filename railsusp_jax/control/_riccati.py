@@ -6,8 +6,8 @@
 
 and ``lqr(A, B, Q, R, N)`` returns ``(K, S, E)`` in python-control's convention:
 u = -K x minimises the integral of x'Qx + u'Ru + 2x'Nu, K = R^{-1}(B'S + N'),
-E the closed-loop eigenvalues (ERRATA 3: the paper's ``u = Kx`` with MATLAB's K is
-unstable). ``lqr_gain`` returns K alone and is the form to use under jit/grad/vmap.
+E the closed-loop eigenvalues. (The paper's eq (13) prints ``u = Kx`` with MATLAB's K,
+which is MATLAB's ``u = -Kx`` gain: with ``u = +Kx`` the loop is unstable.) ``lqr_gain`` returns K alone and is the form to use under jit/grad/vmap.
 
 Forward solve (no host callback; runs and shards on any device): the matrix sign
 function of the Hamiltonian with determinant scaling, then Newton refinement

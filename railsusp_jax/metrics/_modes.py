@@ -18,8 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 import scipy.optimize
 
-from .params import VehicleParams
-from .vehicle import DOF_BODY, DOF_NAMES, NQ, build_model
+from ..model import DOF_BODY, DOF_NAMES, NQ, VehicleParams, build_model
 
 
 @partial(jax.jit, static_argnums=1)

@@ -1,4 +1,4 @@
-"""Track lateral irregularity data: loader, writer, bundled stand-ins, synthesis.
+"""Track lateral irregularity data: the Track pytree, loader and writer.
 
 File format: CSV with header ``distance_m,lateral_mm``; lines starting with ``#``
 are comments (``# key: value`` comments before the header are kept as provenance);
@@ -15,11 +15,9 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-from . import spectra
-from .fileio import atomic_write_text
+from .._fileio import atomic_write_text
 
 HEADER = ("distance_m", "lateral_mm")
-BUNDLED = ("section1", "section2", "section3")
 SPACING_RTOL = 1e-6
 
 
@@ -64,6 +62,23 @@ class Track(eqx.Module):
     def synthetic(self) -> bool:
         return dict(self.provenance).get("synthetic", "no").lower().startswith("yes")
 
+    def crop(self, start_m: float | None = None, end_m: float | None = None) -> "Track":
+        """The samples with start_m <= distance <= end_m (m, the track's own distance axis)."""
+        n = self.n_samples
+        d = np.asarray(self.distance)[:n]
+        y = np.asarray(self.lateral)[:n]
+        lo = d[0] if start_m is None else float(start_m)
+        hi = d[-1] if end_m is None else float(end_m)
+        if not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo:
+            raise ValueError(f"Track.crop({start_m}, {end_m}): need finite start < end (m) on track {self.name!r}")
+        keep = (d >= lo - 1e-9 * self.spacing) & (d <= hi + 1e-9 * self.spacing)
+        if keep.sum() < 2:
+            raise ValueError(f"Track.crop({start_m}, {end_m}): fewer than 2 samples of track {self.name!r} "
+                             f"({d[0]:g} .. {d[-1]:g} m) in that range")
+        prov = dict(self.provenance)
+        prov["cropped_m"] = f"{d[keep][0]:g}:{d[keep][-1]:g}"
+        return make_track(d[keep], y[keep], name=self.name, provenance=prov)
+
 
 def pad_track(track: Track, n_samples: int) -> Track:
     """Zero-pad a track to ``n_samples`` (distance continues at the same spacing)."""
@@ -82,12 +97,6 @@ def pad_to_common(tracks: list[Track]) -> list[Track]:
     """Pad tracks of one spacing to the longest, so one compiled program serves all."""
     n = max(t.n_samples for t in tracks)
     return [pad_track(t, n) for t in tracks]
-
-
-def track_dir() -> Path:
-    """Folder of the bundled tracks: $RAILSUSP_TRACK_DIR or the repository's tracks/."""
-    env = os.environ.get("RAILSUSP_TRACK_DIR")
-    return Path(env) if env else Path(__file__).resolve().parent.parent / "tracks"
 
 
 def make_track(distance, lateral_m, name="track", provenance=None) -> Track:
@@ -169,89 +178,3 @@ def write_track(path: str | os.PathLike, track: Track) -> Path:
     return path
 
 
-def bundled_track(name: str) -> Track:
-    if name not in BUNDLED:
-        raise TrackError(f"unknown bundled track {name!r}; bundled: {', '.join(BUNDLED)}")
-    return load_track(track_dir() / f"{name}.csv", name=name)
-
-
-def resolve_track(spec: str) -> Track:
-    """A bundled name (section1..3) or a path to a CSV file."""
-    if spec in BUNDLED:
-        return bundled_track(spec)
-    return load_track(spec)
-
-
-def _smooth_envelope(s, segments, transition):
-    """Piecewise-constant relative level with raised-cosine transitions of ``transition`` m."""
-    env = np.full_like(s, segments[0][2], dtype=float)
-    for start, _end, level in segments[1:]:
-        prev = env.copy()
-        x = np.clip((s - start + transition / 2) / transition, 0.0, 1.0)
-        blend = 0.5 - 0.5 * np.cos(np.pi * x)
-        env = prev * (1 - blend) + level * blend
-    return env
-
-
-def synthesize_track(
-    psd: str = "german-low",
-    length_m: float = 2500.0,
-    spacing_m: float = 0.25,
-    rms_mm: float = 1.0,
-    band_m: tuple[float, float] = (3.0, 80.0),
-    seed: int = 0,
-    name: str = "synthetic",
-    fade_in_m: float = 50.0,
-    envelope: list[tuple[float, float, float]] | None = None,
-) -> Track:
-    """Seeded Gaussian track from a one-sided PSD, band-limited in wavelength.
-
-    Spectral representation: the Fourier coefficient of bin Omega_k has variance
-    S(Omega_k) dOmega (complex Gaussian, random phase); bins outside
-    [2 pi / band_max, 2 pi / band_min] are zero. The realisation gets a
-    raised-cosine fade-in over ``fade_in_m`` (no step at the start), an optional
-    relative-level ``envelope`` [(start_m, end_m, level), ...], and is finally
-    scaled to exactly ``rms_mm``.
-    """
-    lmin, lmax = band_m
-    if not (0 < lmin < lmax):
-        raise ValueError(f"band must satisfy 0 < min < max wavelength, got {band_m}")
-    if spacing_m <= 0 or length_m <= 2 * spacing_m:
-        raise ValueError(f"need spacing > 0 and length > 2 spacing, got {spacing_m}, {length_m}")
-    if lmin < 2 * spacing_m:
-        raise ValueError(f"shortest wavelength {lmin} m is below the Nyquist limit 2*spacing = {2 * spacing_m} m")
-    if rms_mm <= 0:
-        raise ValueError(f"rms_mm must be > 0, got {rms_mm}")
-    S = spectra.get_psd(psd)
-    n = int(round(length_m / spacing_m)) + 1
-    rng = np.random.default_rng(seed)
-    nfft = n
-    om = 2 * np.pi * np.fft.rfftfreq(nfft, d=spacing_m)
-    dom = 2 * np.pi / (nfft * spacing_m)
-    inband = (om >= 2 * np.pi / lmax) & (om <= 2 * np.pi / lmin)
-    amp = np.zeros_like(om)
-    amp[inband] = np.sqrt(S(om[inband]) * dom)
-    # y = sum_k R_k cos(Omega_k s + phi_k) with E[R_k^2] / 2 = S(Omega_k) dOmega
-    g = rng.standard_normal(om.size) + 1j * rng.standard_normal(om.size)
-    y = np.fft.irfft(0.5 * nfft * amp * g, n=nfft)
-    s = np.arange(n) * spacing_m
-    if envelope:
-        y = y * _smooth_envelope(s, envelope, transition=100.0)
-    if fade_in_m > 0:
-        ramp = np.clip(s / fade_in_m, 0.0, 1.0)
-        y = y * (0.5 - 0.5 * np.cos(np.pi * ramp))
-    y = y * (rms_mm * 1e-3 / np.sqrt(np.mean(y**2)))
-    prov = {
-        "synthetic": "yes - a stand-in generated by railsusp_jax, NOT the paper's measured Paddington-Bristol data",
-        "spectrum": psd,
-        "band_m": f"{lmin}:{lmax}",
-        "seed": seed,
-        "length_m": f"{(n - 1) * spacing_m:g}",
-        "spacing_m": f"{spacing_m:g}",
-        "rms_mm": f"{rms_mm:g}",
-        "max_mm": f"{np.max(np.abs(y)) * 1e3:.3f}",
-        "fade_in_m": f"{fade_in_m:g}",
-        "envelope": "none" if not envelope else ";".join(f"{a:g}-{b:g}m:x{c:g}" for a, b, c in envelope),
-        "generator": "railsusp_jax.track.synthesize_track",
-    }
-    return make_track(s, y, name=name, provenance=prov)

@@ -5,20 +5,20 @@ speed ``V`` included. The paper's values are the defaults. Stiffness and damping
 values are "double" values as in Table V, i.e. per wheelset (primary) or per bogie
 (secondary), both sides together.
 
-``load_config`` reads a TOML file with a ``[vehicle]`` table whose keys are the
-field names below; unknown keys and non-physical values are rejected with a
-message naming the file and the key.
+Concrete values are validated on construction and by ``.replace`` (traced values
+inside ``jit``/``vmap`` cannot be checked there and are skipped): the message names
+the parameter, its symbol, the value and the allowed range.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
-import tomllib
-from pathlib import Path
 from typing import Any
 
 import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
 
 # name: (symbol, unit, kind, description). kind drives validation:
 #   "positive": > 0, "nonneg": >= 0, "any": any finite real.
@@ -52,7 +52,7 @@ PARAM_INFO: dict[str, tuple[str, str, str, str]] = {
     "secondary_vertical_half_spacing": ("b_4", "m", "positive", "half spacing of secondary vertical suspension"),
     "body_cg_to_secondary_lateral": ("h_cs", "m", "any", "vertical distance car body CG to secondary lateral suspension"),
     "bogie_cg_to_secondary_lateral": ("h_ts", "m", "any", "vertical distance bogie frame CG to secondary lateral suspension"),
-    "bogie_cg_to_primary_lateral": ("h_tp", "m", "any", "vertical distance bogie frame CG to primary lateral suspension (paper: -0.2085, taken literally; ERRATA 7)"),
+    "bogie_cg_to_primary_lateral": ("h_tp", "m", "any", "vertical distance bogie frame CG to primary lateral suspension (paper: -0.2085, taken literally: docs/conventions.md)"),
     "speed": ("V", "m/s", "positive", "vehicle speed"),
     "wheel_radius": ("r_0", "m", "positive", "wheel rolling radius"),
     "longitudinal_creep_coefficient": ("f_11", "N", "positive", "longitudinal Kalker creep coefficient"),
@@ -100,85 +100,74 @@ class VehicleParams(eqx.Module):
     lateral_creep_coefficient: float = 9.98e6  #: f_22
     conicity: float = 0.05  #: lambda
 
+    def __check_init__(self):
+        validate(self, source="VehicleParams")
+
     def replace(self, **changes: Any) -> "VehicleParams":
         """A copy with some fields changed; concrete values are validated."""
         unknown = set(changes) - set(PARAM_INFO)
         if unknown:
             raise KeyError(f"unknown vehicle parameter(s) {sorted(unknown)}; known: {sorted(PARAM_INFO)}")
-        new = dataclasses.replace(self, **changes)
-        validate(new, source="VehicleParams.replace")
-        return new
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def wheelset_offsets(self):
+        """d = [0, 2a, 2l, 2l + 2a] (m): distance of each wheelset behind the leading one."""
+        return wheelset_offsets(self)
 
     def to_dict(self) -> dict[str, float]:
         return {k: float(getattr(self, k)) for k in PARAM_INFO}
 
 
+def concrete_values(name: str, value: Any, where: str) -> np.ndarray | None:
+    """The concrete value(s) of a field as a float array; None for a tracer (checked where it is built)."""
+    if isinstance(value, jax.core.Tracer):
+        return None
+    if isinstance(value, (bool, str, bytes)) or value is None:
+        raise ValueError(f"{where}: '{name}' must be a number, got {value!r}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{where}: '{name}' must be a number, got {value!r}") from None
+    return arr
+
+
+def check_range(name: str, arr: np.ndarray, kind: str, symbol: str, unit: str, where: str) -> None:
+    """Raise naming the parameter, the offending value and the allowed range (arrays: every element)."""
+    bad = ~np.isfinite(arr)
+    if kind == "positive":
+        bad |= ~(arr > 0)
+        allowed = "finite and > 0"
+    elif kind == "nonneg":
+        bad |= ~(arr >= 0)
+        allowed = "finite and >= 0"
+    else:
+        allowed = "finite"
+    if np.any(bad):
+        v = float(np.ravel(arr)[np.argmax(np.ravel(bad))])
+        raise ValueError(f"{where}: '{name}' ({symbol}, {unit}) must be {allowed}, got {v:g}")
+
+
 def _check_value(name: str, value: Any, where: str) -> float:
-    kind = PARAM_INFO[name][2]
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{where}: '{name}' must be a number ({PARAM_INFO[name][1]}), got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"{where}: '{name}' must be finite, got {v}")
-    if kind == "positive" and not v > 0:
-        raise ValueError(f"{where}: '{name}' ({PARAM_INFO[name][0]}, {PARAM_INFO[name][3]}) must be > 0, got {v}")
-    if kind == "nonneg" and v < 0:
-        raise ValueError(f"{where}: '{name}' ({PARAM_INFO[name][0]}, {PARAM_INFO[name][3]}) must be >= 0, got {v}")
-    return v
+    """Validate one scalar field value (config files, CLI); returns it as float."""
+    arr = concrete_values(name, value, where)
+    if arr is None or arr.ndim:
+        raise ValueError(f"{where}: '{name}' must be a single number, got {value!r}")
+    sym, unit, kind, _ = PARAM_INFO[name]
+    check_range(name, arr, kind, sym, unit, where)
+    return float(arr)
 
 
 def validate(p: VehicleParams, source: str = "VehicleParams") -> VehicleParams:
-    """Reject non-physical concrete values (tracers under jit are skipped)."""
-    for name in PARAM_INFO:
-        value = getattr(p, name)
-        try:
-            value = float(value)
-        except Exception:  # a tracer: cannot be checked here
-            continue
-        _check_value(name, value, source)
+    """Reject non-physical concrete values, element-wise for batches (tracers under jit are skipped)."""
+    for name, (sym, unit, kind, _) in PARAM_INFO.items():
+        arr = concrete_values(name, getattr(p, name), source)
+        if arr is not None:
+            check_range(name, arr, kind, sym, unit, source)
     return p
 
 
-def params_from_dict(values: dict[str, Any], source: str = "config", base: VehicleParams | None = None) -> VehicleParams:
-    """Override ``base`` (default: Table V) with ``values``; strict on keys and values."""
-    base = base if base is not None else VehicleParams()
-    unknown = sorted(set(values) - set(PARAM_INFO))
-    if unknown:
-        raise ValueError(
-            f"{source}: unknown vehicle parameter(s) {unknown}; expected some of: {', '.join(sorted(PARAM_INFO))}"
-        )
-    clean = {k: _check_value(k, v, source) for k, v in values.items()}
-    return dataclasses.replace(base, **clean)
-
-
-def load_config(path: str | Path) -> dict[str, Any]:
-    """Read a TOML config. Returns ``{"vehicle", "actuator", "raw"}``.
-
-    Accepted tables: ``[vehicle]`` (fields of :class:`VehicleParams`),
-    ``[actuator]`` (fields of :class:`railsusp_jax.actuator.ActuatorParams`) and
-    ``[controller]`` (kept raw).
-    """
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ValueError(f"{path}: cannot read config: {exc}") from exc
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path}: invalid TOML: {exc}") from exc
-    allowed = {"vehicle", "actuator", "controller"}
-    bad = sorted(set(raw) - allowed)
-    if bad:
-        raise ValueError(f"{path}: unknown table(s) or key(s) {bad}; expected tables {sorted(allowed)}")
-    vehicle_raw = raw.get("vehicle", {})
-    if not isinstance(vehicle_raw, dict):
-        raise ValueError(f"{path}: [vehicle] must be a table")
-    vehicle = params_from_dict(vehicle_raw, source=f"{path} [vehicle]")
-    from .actuator import ActuatorParams, actuator_from_dict
-
-    act_raw = raw.get("actuator", {})
-    if not isinstance(act_raw, dict):
-        raise ValueError(f"{path}: [actuator] must be a table")
-    actuator = actuator_from_dict(act_raw, source=f"{path} [actuator]") if act_raw else ActuatorParams()
-    return {"vehicle": vehicle, "actuator": actuator, "raw": raw}
+def wheelset_offsets(p: VehicleParams):
+    """d = [0, 2a, 2l, 2l + 2a] (m): distance of each wheelset behind the leading one."""
+    a, l = p.half_wheelbase, p.bogie_pivot_half_spacing
+    return jnp.stack([jnp.asarray(0.0 * a, dtype=jnp.float64), 2 * a, 2 * l, 2 * l + 2 * a])

@@ -24,9 +24,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import spectra
-from .params import VehicleParams
-from .simulate import wheelset_offsets
+from ..track import spectra
+from ._energy import EnergyFlows, eq14_from_works
 
 
 def omega_grid(V, band_m, n: int = 4000):
@@ -35,15 +34,16 @@ def omega_grid(V, band_m, n: int = 4000):
     return jnp.geomspace(2 * np.pi * V / lmax, 2 * np.pi * V / lmin, n)
 
 
-def frequency_response(system, p: VehicleParams, omega):
-    """H (n_omega, n_out): response of every output to the track y_r, delays included."""
+def frequency_response(system, omega):
+    """H (n_omega, n_out): response of every output to the track y_r, delays included
+    (at the system's own speed)."""
     A, E, C, D = system.A, system.E, system.C, system.D
     n = A.shape[0]
-    d = wheelset_offsets(p)
+    d = system.offsets
 
     def one(w):
         G = jnp.linalg.solve(1j * w * jnp.eye(n) - A, E.astype(jnp.complex128))
-        e = jnp.exp(-1j * w * d / p.speed)
+        e = jnp.exp(-1j * w * d / system.speed)
         return (C @ G + D) @ e
 
     return jax.vmap(one)(omega)
@@ -63,9 +63,9 @@ def covariance(H, St, omega, i, j):
     return jnp.trapezoid(jnp.real(H[:, i] * jnp.conj(H[:, j])) * St, omega)
 
 
-def spectral_ride(system, p, St, omega) -> dict:
+def spectral_ride(system, St, omega) -> dict:
     """RMS ride indices (SI) predicted from the PSD."""
-    H = frequency_response(system, p, omega)
+    H = frequency_response(system, omega)
     o = system.outputs
     sd = {k: jnp.sqrt(covariance(H, St, omega, o.index(n), o.index(n)))
           for k, n in (("yc", "yc_dd"), ("yc1", "yc1_dd"), ("yc2", "yc2_dd"), ("psic", "psic_dd"),
@@ -79,26 +79,24 @@ def expected_abs_product(su, sz, r):
     return (2.0 / jnp.pi) * su * sz * (jnp.sqrt(1 - r**2) + r * jnp.arcsin(r))
 
 
-def expected_energy_rate(system, p, St, omega, eta, mu) -> dict:
+def expected_energy_rate(system, St, omega, eta, mu) -> EnergyFlows:
     """Expected E+, E-, W per second (W) of eq (14) under the Gaussian assumption."""
-    H = frequency_response(system, p, omega)
+    H = frequency_response(system, omega)
     o = system.outputs
-    Ep = Em = 0.0
+    Ap = Am = 0.0
     for a in (1, 2):
         iu, iz = o.index(f"U{a}"), o.index(f"zdot{a}")
         su = jnp.sqrt(covariance(H, St, omega, iu, iu))
         sz = jnp.sqrt(covariance(H, St, omega, iz, iz))
         m = covariance(H, St, omega, iu, iz)
         ab = expected_abs_product(su, sz, m / (su * sz))
-        pplus, pminus = 0.5 * (ab + m), 0.5 * (ab - m)
-        Ep = Ep + (1 + eta) * pplus
-        Em = Em - (1 - mu) * (1 - eta) * pminus
-    return {"E_plus": Ep, "E_minus": Em, "W": Ep + Em}
+        Ap, Am = Ap + 0.5 * (ab + m), Am + 0.5 * (ab - m)
+    return eq14_from_works(Ap, Am, eta, mu)
 
 
-def output_psd(system, p, St, omega, name):
+def output_psd(system, St, omega, name):
     """One-sided PSD of an output in (unit)^2/Hz against f (Hz)."""
-    H = frequency_response(system, p, omega)
+    H = frequency_response(system, omega)
     k = system.outputs.index(name)
     return omega / (2 * np.pi), jnp.abs(H[:, k]) ** 2 * St * 2 * np.pi
 

@@ -1,0 +1,1 @@
+"""The experiments ``railsusp reproduce`` runs; shipped as ``railsusp_jax._data.experiments``."""

@@ -1,0 +1,78 @@
+"""Closed loops: the one path from a plant and a gain to a track-driven system.
+
+``close_loop(p, K)`` closes the active vehicle with ideal actuators, U = -K x;
+``close_loop(p, K, actuator)`` puts the electromechanical actuator of eq (15) with its
+PI force loop between the demand -K x and the vehicle (46 states), with optional
+voltage/current limits (then a nonlinear system for the diffrax engine).
+``K`` may be an :class:`LQRSolution`: its plant is reused (the model is built once).
+Every system carries the speed it was built for.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+
+from ..model import ActivePlant, ActuatorParams, LTISystem, VehicleParams, active_plant, passive
+from ..model._params import concrete_values
+from ._electromechanical import SaturatedEMSystem, electromechanical_system, saturated_system
+from ._lqr import LQRSolution, OutputWeights, lqr_design
+
+
+def _plant_and_gain(p, K) -> tuple[ActivePlant, jnp.ndarray]:
+    if isinstance(K, LQRSolution):
+        plant = K.plant
+        if isinstance(p, VehicleParams):
+            a = concrete_values("speed", p.speed, "close_loop")
+            b = concrete_values("speed", plant.speed, "close_loop")
+            if a is not None and b is not None and a.shape == b.shape and not np.allclose(a, b, rtol=1e-12):
+                raise ValueError(f"close_loop: the gain was designed at {float(np.ravel(b)[0]):g} m/s but the "
+                                 f"vehicle runs at {float(np.ravel(a)[0]):g} m/s; design it at the speed you simulate")
+        return plant, K.K
+    plant = p if isinstance(p, ActivePlant) else active_plant(p)
+    return plant, jnp.asarray(K)
+
+
+def ideal_closed_loop(plant: ActivePlant, K) -> LTISystem:
+    """Active vehicle with ideal actuators, u = -K x (K is 2 x 34)."""
+    A, B, F, Cx, Du, Dw = plant
+    C = jnp.concatenate([Cx - Du @ K, -K])
+    D = jnp.concatenate([Dw, jnp.zeros((2, 4))])
+    return LTISystem(A=A - B @ K, E=F, C=C, D=D, speed=plant.speed, offsets=plant.offsets)
+
+
+def close_loop(p: VehicleParams | ActivePlant, K, actuator: ActuatorParams | None = None,
+               voltage_limit=None, current_limit=None) -> LTISystem | SaturatedEMSystem:
+    """The closed loop u = -K x with an ideal (``actuator=None``) or electromechanical actuator.
+
+    Limits (V, A) apply to the electromechanical actuator only and make the loop nonlinear."""
+    plant, K = _plant_and_gain(p, K)
+    if actuator is None:
+        if voltage_limit is not None or current_limit is not None:
+            raise ValueError("voltage/current limits need the electromechanical actuator")
+        return ideal_closed_loop(plant, K)
+    if voltage_limit is None and current_limit is None:
+        return electromechanical_system(plant, actuator, K)
+    return saturated_system(plant, actuator, K, jnp.inf if voltage_limit is None else voltage_limit,
+                            jnp.inf if current_limit is None else current_limit)
+
+
+def closed_loop_system(p: VehicleParams, K, model=None) -> LTISystem:
+    """Ideal-actuator loop (the name used before the library redesign)."""
+    plant = active_plant(p, model) if not isinstance(K, LQRSolution) else None
+    return close_loop(p if plant is None else plant, K)
+
+
+def build_system(p: VehicleParams, controller: str = "lqr", weights=None, actuator: ActuatorParams | None = None,
+                 forward_mode: bool = False, voltage_limit=None, current_limit=None):
+    """(system, LQRSolution or None): plant built once, Riccati solved once, loop formed once.
+
+    ``controller``: "passive" (C_sy dampers) or "lqr" (weights, default K_o)."""
+    if controller == "passive":
+        if actuator is not None:
+            raise ValueError("the passive vehicle has no actuator")
+        return passive(p), None
+    if controller != "lqr":
+        raise ValueError(f"unknown controller {controller!r}; expected 'passive' or 'lqr'")
+    sol = lqr_design(p, OutputWeights.of(weights), forward_mode=forward_mode)
+    return close_loop(p, sol, actuator, voltage_limit, current_limit), sol

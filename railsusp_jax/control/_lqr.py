@@ -1,0 +1,141 @@
+"""Output-weighted LQR of eqs (10)-(13).
+
+y = [yc_dd, psic_dd, thetac_dd] = C x + D u (rows of A and B of the active plant),
+Q1 = diag(rho1, rho2, rho3), R1 = rho4 I, and
+
+    Q = C'Q1C,  R = D'Q1D + R1,  N = C'Q1D,  u = -K x
+
+(python-control's sign; the paper's printed ``u = Kx`` uses MATLAB's K for ``u = -Kx``).
+The paper's gains: K_o from rho = (0.01, 0.4, 0.01, 4e-11) and the frugal gain of
+eq (18) (the paper's "K_p") from (0.01, 0.4, 0.01, 1e-10); Section VI prints rho4 as
+4e11 / 1e10, Section III's 4e-11 / 1e-10 is what every check agrees with.
+The gain is designed on the plant at the simulated speed.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..model import ActivePlant, VehicleParams, active_plant
+from ..model._params import concrete_values
+from ._riccati import care, care_jvp, check_riccati
+
+K_O_RHO = (0.01, 0.4, 0.01, 4e-11)
+K_FRUGAL_RHO = (0.01, 0.4, 0.01, 1e-10)
+#: the paper's name of the frugal gain's weights (eq 18 "K_p"); kept for old callers
+K_P_RHO = K_FRUGAL_RHO
+
+
+class OutputWeights(eqx.Module):
+    """LQR weights of eq (10): rho1 (y_c''), rho2 (psi_c''), rho3 (theta_c''), rho4 (U_1^2 + U_2^2, N^-2).
+
+    Defaults: the paper's K_o. A pytree: ``jax.grad`` of a function of the weights returns
+    an ``OutputWeights`` of derivatives. Concrete values must be finite, rho1..rho3 >= 0
+    and rho4 > 0."""
+
+    rho1: float = K_O_RHO[0]
+    rho2: float = K_O_RHO[1]
+    rho3: float = K_O_RHO[2]
+    rho4: float = K_O_RHO[3]
+
+    def __check_init__(self):
+        for i, name in enumerate(("rho1", "rho2", "rho3", "rho4")):
+            arr = concrete_values(name, getattr(self, name), "OutputWeights")
+            if arr is None:
+                continue
+            ok = np.isfinite(arr) & ((arr > 0) if i == 3 else (arr >= 0))
+            if not np.all(ok):
+                v = float(np.ravel(arr)[np.argmin(np.ravel(ok))])
+                rng = "finite and > 0 (N^-2)" if i == 3 else "finite and >= 0"
+                raise ValueError(f"LQR weight {name} must be {rng}, got {v:g}")
+
+    @classmethod
+    def of(cls, rho) -> "OutputWeights":
+        """From an OutputWeights, a sequence (rho1, rho2, rho3, rho4) or None (K_o)."""
+        if rho is None:
+            return cls()
+        if isinstance(rho, cls):
+            return rho
+        r = tuple(rho[i] for i in range(len(rho)))
+        if len(r) != 4:
+            raise ValueError(f"LQR weights: expected 4 values rho1..rho4, got {len(r)}")
+        return cls(*r)
+
+    def as_array(self) -> jnp.ndarray:
+        return jnp.stack([jnp.asarray(getattr(self, k), dtype=jnp.float64) for k in ("rho1", "rho2", "rho3", "rho4")])
+
+    def to_dict(self) -> dict[str, float]:
+        return {k: float(getattr(self, k)) for k in ("rho1", "rho2", "rho3", "rho4")}
+
+
+def _plant(p) -> ActivePlant:
+    return p if isinstance(p, ActivePlant) else active_plant(p)
+
+
+def lqr_weights(p: VehicleParams | ActivePlant, rho):
+    """(A, B, Q, R, N) of eqs (10)-(13) for weights rho (OutputWeights or rho1..rho4)."""
+    plant = _plant(p)
+    rho = OutputWeights.of(rho).as_array()
+    C, D = plant.ride_rows
+    Q1 = jnp.diag(rho[:3])
+    R1 = rho[3] * jnp.eye(2)
+    sym = lambda M: 0.5 * (M + M.T)  # noqa: E731  (exactly symmetric for the oracles)
+    return plant.A, plant.B, sym(C.T @ Q1 @ C), sym(D.T @ Q1 @ D + R1), C.T @ Q1 @ D
+
+
+class LQRSolution(eqx.Module):
+    """python-control's ``(K, S, E)`` for u = -K x, with the plant it was designed on.
+
+    ``K`` (2 x 34) the gain, ``S`` the Riccati solution, ``E`` the closed-loop
+    eigenvalues (computed on access). ``plant`` carries the speed, so
+    :func:`close_loop` reuses it instead of rebuilding the model."""
+
+    K: jnp.ndarray
+    S: jnp.ndarray
+    plant: ActivePlant
+    weights: OutputWeights
+
+    @property
+    def E(self):
+        return jnp.linalg.eigvals(self.plant.A - self.plant.B @ self.K)
+
+    def check(self, tol: float = 1e-8) -> dict:
+        """Host-side diagnostics; raises :class:`RiccatiError` naming the violated condition."""
+        A, B, Q, R, N = lqr_weights(self.plant, self.weights)
+        return check_riccati(A, B, Q, R, N, self.S, tol=tol)
+
+
+def lqr_design(p: VehicleParams | ActivePlant, weights=None, *, forward_mode: bool = False) -> LQRSolution:
+    """Solve eqs (10)-(13) once: the gain K, the Riccati solution S (differentiable under jit/grad/vmap).
+
+    ``forward_mode=True`` differentiates the Riccati solution by its JVP rule (for
+    ``jax.jacfwd``/``jax.linearize``) instead of its VJP (``jax.grad``)."""
+    plant = _plant(p)
+    w = OutputWeights.of(weights)
+    A, B, Q, R, N = lqr_weights(plant, w)
+    S = (care_jvp if forward_mode else care)(A, B, Q, R, N)
+    K = jnp.linalg.solve(R, B.T @ S + N.T)
+    return LQRSolution(K=K, S=S, plant=plant, weights=w)
+
+
+def design_gain(p: VehicleParams | ActivePlant, rho, forward_mode: bool = False) -> jnp.ndarray:
+    """K alone (2 x 34) for u = -K x."""
+    return lqr_design(p, rho, forward_mode=forward_mode).K
+
+
+_design_jit = jax.jit(lqr_design)
+
+
+def lqr_design_checked(p: VehicleParams, weights=None, tol: float = 1e-8) -> tuple[LQRSolution, dict]:
+    """Compiled :func:`lqr_design` plus host-side Riccati diagnostics; raises RiccatiError if untrustworthy."""
+    sol = _design_jit(p, OutputWeights.of(weights))
+    return sol, sol.check(tol)
+
+
+def design_gain_checked(p: VehicleParams, rho, tol: float = 1e-8):
+    """(K, diagnostics) of :func:`lqr_design_checked`."""
+    sol, d = lqr_design_checked(p, rho, tol)
+    return sol.K, d

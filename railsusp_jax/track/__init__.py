@@ -1,0 +1,14 @@
+"""Track layer: the Track pytree, strict CSV loader/writer, standard alignment PSDs,
+seeded synthesis and the bundled synthetic stand-in tracks."""
+
+from . import _psd as spectra
+from ._bundled import BUNDLED, available_tracks, bundled_track, extra_track_dirs, resolve_track
+from ._psd import PSD_NAMES, fra, german, get_psd
+from ._synthesis import synthesize_track
+from ._track import HEADER, Track, TrackError, load_track, make_track, pad_to_common, pad_track, write_track
+
+__all__ = [
+    "spectra", "BUNDLED", "available_tracks", "bundled_track", "extra_track_dirs", "resolve_track",
+    "PSD_NAMES", "fra", "german", "get_psd", "synthesize_track",
+    "HEADER", "Track", "TrackError", "load_track", "make_track", "pad_to_common", "pad_track", "write_track",
+]

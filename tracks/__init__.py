@@ -1,0 +1,1 @@
+"""Bundled synthetic stand-in tracks (CSV); shipped as ``railsusp_jax._data.tracks``."""
