@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from .problem import Problem
+from ._problem import CoDesignProblem
 
 
 def LINESEARCH():
@@ -122,8 +122,8 @@ def solve_al_stepwise(fun, x0, lo, hi, args=(), outer: int = 12, inner: int = 10
     return _result(fun, args, x, lam, r, h)
 
 
-def problem_solver(problem: Problem, outer: int = 12, inner: int = 100, penalty: float = 1000.0):
-    """jit-compiled ``(x0, eta, mu, budget) -> result`` for a Problem (reverse-mode gradients)."""
+def problem_solver(problem: CoDesignProblem, outer: int = 12, inner: int = 100, penalty: float = 1000.0):
+    """jit-compiled ``(x0, eta, mu, budget) -> result`` for a CoDesignProblem (reverse-mode gradients)."""
     lo, hi = problem.space.log_bounds()
 
     def run(x0, eta, mu, budget):
@@ -133,7 +133,7 @@ def problem_solver(problem: Problem, outer: int = 12, inner: int = 100, penalty:
     return jax.jit(run)
 
 
-def design_map(problem: Problem, etas, mus, budget=0.0, x0=None, outer: int = 12, inner: int = 100,
+def design_map(problem: CoDesignProblem, etas, mus, budget=0.0, x0=None, outer: int = 12, inner: int = 100,
                batch: str = "vmap") -> dict:
     """Best design for every (eta, mu) of the grid by one compiled augmented-Lagrangian solve.
 

@@ -28,16 +28,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .actuator import electromechanical_system
-from .controller import design_gain
-from .design import DesignSpace
-from .electromech import DEFAULT_SUBSTEPS, eq17_energy, electrical_energy, electrical_works
-from .energy import actuator_signals, energy_from_result
-from .params import VehicleParams
-from .ride import RIDE_KEYS, absmax, ride_indices, rms
-from .simulate import simulate
-from .spectrum import stability_measures
-from .system import active_plant, closed_loop_system
+from ..control import close_loop, lqr_design
+from ..metrics import (DEFAULT_SUBSTEPS, RIDE_KEYS, absmax, electrical_energy, energy, eq17_energy, ride_indices,
+                       rms, stability_measures)
+from ..model import VehicleParams, active_plant
+from ..simulate import simulate
+from ._space import DesignSpace, parse_vary
 
 ACTUATOR_MODELS = ("ideal", "eq17", "electromechanical")
 ENERGY_SCALE_J = 10.0
@@ -59,20 +55,53 @@ class Limits:
     min_damping_ratio: float = 0.003
 
 
-@dataclasses.dataclass(frozen=True)
-class Problem:
-    """Static description; ``evaluate`` is a pure function of (x, eta, mu, budget)."""
+def parse_objective(spec: str) -> tuple:
+    """'yca' or 'yca:1,psic:0.5' -> (('yca', 1.0), ('psic', 0.5))."""
+    out = []
+    for item in [s.strip() for s in spec.split(",") if s.strip()]:
+        name, _, w = item.partition(":")
+        if name not in RIDE_KEYS:
+            raise ValueError(f"--objective: unknown ride index {name!r}; expected some of {', '.join(RIDE_KEYS)}")
+        try:
+            out.append((name, float(w) if w else 1.0))
+        except ValueError:
+            raise ValueError(f"--objective: weight of {name!r} must be a number, got {w!r}") from None
+    if not out:
+        raise ValueError("--objective: empty")
+    return tuple(out)
 
-    p: VehicleParams
-    space: DesignSpace
+
+@dataclasses.dataclass(frozen=True)
+class CoDesignProblem:
+    """Best ride subject to W <= budget, strokes, motor limits and stability, on every track.
+
+    ``space``: a :class:`DesignSpace` or the names of the free variables ("rho13,rho4,k_t");
+    ``objective``: a weighted sum of ride indices ("yca" or "yca:1,psic:0.5"), mean over the
+    tracks; ``eta``, ``mu``, ``budget`` (J) are the defaults of :meth:`evaluate`.
+    ``evaluate`` is a pure function of (x, eta, mu, budget): jit, vmap and grad apply."""
+
     tracks: tuple
+    p: VehicleParams = dataclasses.field(default_factory=VehicleParams)
+    space: DesignSpace | str | tuple = "rho"
     actuator_model: str = "ideal"
-    objective: tuple = (("yca", 1.0),)  #: weighted sum of ride indices (SI -> x 1e3), mean over tracks
+    objective: tuple | str = (("yca", 1.0),)  #: weighted sum of ride indices (SI -> x 1e3), mean over tracks
     limits: Limits = Limits()
-    smooth_width: float = 0.01
+    smooth_width: float | None = 0.01
     substeps: int = DEFAULT_SUBSTEPS
+    eta: float = 0.35
+    mu: float = 0.0
+    budget: float = 0.0
 
     def __post_init__(self):
+        tracks = (self.tracks,) if hasattr(self.tracks, "lateral") else tuple(self.tracks)
+        object.__setattr__(self, "tracks", tracks)
+        if self.p is None:
+            object.__setattr__(self, "p", VehicleParams())
+        if not isinstance(self.space, DesignSpace):
+            names = parse_vary(self.space) if isinstance(self.space, str) else tuple(self.space)
+            object.__setattr__(self, "space", DesignSpace.create(names))
+        if isinstance(self.objective, str):
+            object.__setattr__(self, "objective", parse_objective(self.objective))
         if self.actuator_model not in ACTUATOR_MODELS:
             raise ValueError(f"actuator model {self.actuator_model!r}: expected one of {ACTUATOR_MODELS}")
         for k, _ in self.objective:
@@ -87,6 +116,13 @@ class Problem:
                                                  for n in self.space.names):
             raise ValueError("the eq17 actuator model has only c_eq as actuator parameter")
 
+    def replace(self, **changes) -> "CoDesignProblem":
+        return dataclasses.replace(self, **changes)
+
+    def _defaults(self, eta, mu, budget):
+        return (self.eta if eta is None else eta, self.mu if mu is None else mu,
+                self.budget if budget is None else budget)
+
     @property
     def track_names(self) -> list[str]:
         return [t.name for t in self.tracks]
@@ -98,53 +134,54 @@ class Problem:
         glob = ["stability"] + (["damping"] if self.actuator_model == "electromechanical" else [])
         return [f"{c}[{t}]" for c in per for t in self.track_names] + glob
 
-    # ------------------------------------------------------------------ per track
-    def _track_measures(self, x, track, eta, mu, K, act):
-        p = self.p
+    # ------------------------------------------------------------------ measures
+    def system(self, x, forward_mode=False):
+        """(closed-loop system, LQR solution) of design x: one plant, one Riccati solve, one loop."""
+        x = jnp.asarray(x)
+        sol = lqr_design(active_plant(self.p), self.space.rho_of(x), forward_mode=forward_mode)
+        act = self.space.actuator_of(x) if self.actuator_model == "electromechanical" else None
+        return close_loop(self.p, sol, act), sol
+
+    def _track_measures(self, x, track, eta, mu, system):
         if self.actuator_model == "electromechanical":
-            res = simulate(electromechanical_system(p, act, K), track, p, substeps=self.substeps)
-            out = dict(ride_indices(res))
-            Pp, Pm = electrical_works(res, self.smooth_width)
-            out["W"] = electrical_energy(Pp, Pm, mu)["W"]
-            m = res.mask
-            w = jnp.stack([res["motor_speed1"], res["motor_speed2"]], axis=1)
-            i = jnp.stack([res["i_a1"], res["i_a2"]], axis=1)
+            act = self.space.actuator_of(x)
+            sim = simulate(system, track, substeps=self.substeps)
+            out = ride_indices(sim)
+            out["W"] = electrical_energy(sim, mu, self.smooth_width).W
+            m = sim.mask
+            w = jnp.stack([sim["motor_speed1"], sim["motor_speed2"]], axis=1)
+            i = jnp.stack([sim["i_a1"], sim["i_a2"]], axis=1)
             out["peak_motor_speed_rpm"] = absmax(w, m) * RPM
             out["peak_torque"] = absmax(act.torque_constant * i, m)
             out["rms_torque"] = rms(act.torque_constant * i, m)
             return out
-        res = simulate(closed_loop_system(p, K), track, p)
-        out = dict(ride_indices(res))
+        sim = simulate(system, track)
+        out = ride_indices(sim)
         if self.actuator_model == "ideal":
-            out["W"] = energy_from_result(res, eta, mu, self.smooth_width)["W"]
+            out["W"] = energy(sim, eta, mu, self.smooth_width).W
         else:
-            U, zd = actuator_signals(res)
-            out["W"] = eq17_energy(U, zd, res.dt, self.space.c_eq_of(x), mu, self.smooth_width, res.mask)["W"]
+            out["W"] = eq17_energy(sim, self.space.c_eq_of(x), mu, self.smooth_width).W
         return out
 
-    def closed_loop_matrix(self, x, K=None, act=None, forward_mode=False):
-        K = design_gain(self.p, self.space.rho_of(x), forward_mode) if K is None else K
-        if self.actuator_model == "electromechanical":
-            act = self.space.actuator_of(x) if act is None else act
-            return electromechanical_system(self.p, act, K).A
-        A0, B, *_ = active_plant(self.p)
-        return A0 - B @ K
+    def closed_loop_matrix(self, x, forward_mode=False):
+        return self.system(x, forward_mode)[0].A
 
-    def measures(self, x, eta=0.35, mu=0.0, forward_mode=False):
-        """Per-track measures (SI; stacked over tracks) and the spectral abscissa.
+    def measures(self, x, eta=None, mu=None, forward_mode=False):
+        """Per-track measures (SI; stacked over tracks) and the stability measures.
 
         ``forward_mode`` selects the Riccati JVP rule (for ``jax.jacfwd``, the cheap way to the
         Jacobian of many constraints w.r.t. a few design variables)."""
+        eta, mu, _ = self._defaults(eta, mu, None)
         x = jnp.asarray(x)
-        K = design_gain(self.p, self.space.rho_of(x), forward_mode)
-        act = self.space.actuator_of(x)
-        per = [self._track_measures(x, t, eta, mu, K, act) for t in self.tracks]
+        system, _ = self.system(x, forward_mode)
+        per = [self._track_measures(x, t, eta, mu, system) for t in self.tracks]
         out = {k: jnp.stack([d[k] for d in per]) for k in per[0]}
-        out["abscissa"], out["min_damping"] = stability_measures(self.closed_loop_matrix(x, K, act))
+        out["abscissa"], out["min_damping"] = stability_measures(system.A)
         return out
 
-    def from_measures(self, m, budget=0.0):
+    def from_measures(self, m, budget=None):
         """(objective, c) from measures: objective in mm/s^2 (mrad/s^2), c <= 0 feasible."""
+        budget = self.budget if budget is None else budget
         obj = sum(w * jnp.mean(m[k]) for k, w in self.objective) * 1e3
         L = self.limits
         cs = [(m["W"] - budget) / ENERGY_SCALE_J,
@@ -159,22 +196,22 @@ class Problem:
             cs.append(((L.min_damping_ratio - m["min_damping"]) * 100.0)[None])
         return obj, jnp.concatenate(cs)
 
-    def evaluate(self, x, eta=0.35, mu=0.0, budget=0.0, forward_mode=False):
+    def evaluate(self, x, eta=None, mu=None, budget=None, forward_mode=False):
         """(objective, constraints) - pure, jit/vmap/grad-able in every argument."""
         return self.from_measures(self.measures(x, eta, mu, forward_mode), budget)
 
-    def vector(self, x, eta=0.35, mu=0.0, budget=0.0, forward_mode=False):
+    def vector(self, x, eta=None, mu=None, budget=None, forward_mode=False):
         """[objective, c...] as one vector."""
         f, c = self.evaluate(x, eta, mu, budget, forward_mode)
         return jnp.concatenate([f[None], c])
 
-    def jacobian(self, x, eta=0.35, mu=0.0, budget=0.0):
+    def jacobian(self, x, eta=None, mu=None, budget=None):
         """(vector, d vector / d x) by forward mode: one pass per design variable."""
         fun = lambda z: self.vector(z, eta, mu, budget, forward_mode=True)  # noqa: E731
         v, jvp = jax.linearize(fun, x)
         return v, jax.vmap(jvp, out_axes=1)(jnp.eye(x.shape[0]))
 
-    def report(self, x, eta=0.35, mu=0.0, budget=0.0, measures=None) -> dict:
+    def report(self, x, eta=None, mu=None, budget=None, measures=None) -> dict:
         """JSON-ready per-track values in the paper's units."""
         m = self.measures(x, eta, mu) if measures is None else measures
         obj, c = self.from_measures(m, budget)
@@ -192,3 +229,7 @@ class Problem:
         return {"objective": float(obj), "constraints": {n: float(v) for n, v in zip(names, np.asarray(c))},
                 "per_track": tracks, "spectral_abscissa": float(m["abscissa"]),
                 "min_damping_ratio": float(m["min_damping"])}
+
+
+#: the name used before the library redesign
+Problem = CoDesignProblem

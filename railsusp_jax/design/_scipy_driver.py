@@ -1,15 +1,15 @@
 """Constrained co-design by scipy (SLSQP / trust-constr) with exact, jitted JAX derivatives.
 
     minimise   ride objective (y_ca by default, mean over tracks)     over x (design.py)
-    subject to c(x) <= 0   (problem.py: W <= budget per track, strokes, motor limits, stability)
+    subject to c(x) <= 0   (CoDesignProblem: W <= budget per track, strokes, motor limits, stability)
                bounds on x (log coordinates)
 
 Values and the Jacobian come from one compiled forward-mode pass per design variable
-(:meth:`Problem.jacobian`; the Riccati solution enters through its implicit JVP).
+(:meth:`CoDesignProblem.jacobian`; the Riccati solution enters through its implicit JVP).
 Every iteration can be checkpointed (``checkpoint``: a JSON file written atomically) and
 a run resumed from it: scipy's quasi-Newton state is not serialisable, so a resumed run
 restarts the solver at the last iterate and keeps the history; it converges to the same
-optimum (tests/test_optimize.py).
+optimum (tests/design/test_optimize.py).
 
 The result carries the solver's multipliers (SLSQP) and multipliers fitted by
 non-negative least squares on the active set, and the KKT residual
@@ -18,6 +18,7 @@ non-negative least squares on the active set, and the KKT residual
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -27,16 +28,56 @@ import jax.numpy as jnp
 import numpy as np
 import scipy.optimize
 
-from .design import DesignSpace
-from .fileio import save_json
-from .params import VehicleParams
-from .problem import ENERGY_SCALE_J, Problem
+from .._fileio import save_json
+from ..model import VehicleParams
+from ._problem import ENERGY_SCALE_J, CoDesignProblem
+from ._space import DesignSpace
 
 ACTIVE_TOL = 1e-5
 
 
 class OptimizationError(RuntimeError):
     """The optimiser failed (no convergence, NaN, infeasible); the message says where."""
+
+
+@dataclasses.dataclass(frozen=True)
+class OptimizeResult:
+    """A co-design optimum: ``x`` (log design), ``design`` (raw values), ``objective``
+    (mm/s^2), constraints ``c`` (normalised, <= 0 feasible) named by ``constraint_names``
+    with fitted ``multipliers`` (and the solver's own), the Jacobian of [f, c], the
+    projected KKT residual, the history of iterates and the solver's report."""
+
+    x: np.ndarray
+    design: dict
+    objective: float
+    c: np.ndarray
+    constraint_names: list
+    jacobian: np.ndarray
+    multipliers: np.ndarray
+    kkt_residual: float
+    max_violation: float
+    active: list
+    at_bounds: list
+    log_bounds: tuple
+    eta: float
+    mu: float
+    budget_J: float
+    method: str = ""
+    success: bool = False
+    message: str = ""
+    iterations: int = 0
+    solver_multipliers: np.ndarray | None = None
+    history: list = dataclasses.field(default_factory=list)
+    evaluations: int = 0
+    rejected_trial_points: int = 0
+
+    @property
+    def constraints(self) -> dict:
+        """{name: {"c", "multiplier", "active"[, "solver_multiplier"]}} (the CLI's JSON block)."""
+        return constraints_json(self)
+
+    def replace(self, **changes) -> "OptimizeResult":
+        return dataclasses.replace(self, **changes)
 
 
 class _Evaluator:
@@ -48,7 +89,7 @@ class _Evaluator:
     unstable loop: inf/NaN) gets a huge objective and violation so the line search backs
     off; such a point is never returned as an optimum (``finish`` checks)."""
 
-    def __init__(self, problem: Problem, eta, mu, budget):
+    def __init__(self, problem: CoDesignProblem, eta, mu, budget):
         self.problem, self.eta, self.mu, self.budget = problem, float(eta), float(mu), float(budget)
         self._jac = jax.jit(lambda x, e, m, b: problem.jacobian(x, e, m, b))
         self._key, self._val, self._bad = None, None, False
@@ -89,7 +130,7 @@ class _Evaluator:
         return v, J
 
 
-def signature(problem: Problem, eta, mu, budget, method) -> dict:
+def signature(problem: CoDesignProblem, eta, mu, budget, method) -> dict:
     """What a checkpoint must match to be resumed."""
     return {"tracks": problem.track_names, "actuator_model": problem.actuator_model, "vary": list(problem.space.names),
             "bounds": [list(b) for b in problem.space.bounds], "eta": float(eta), "mu": float(mu),
@@ -110,15 +151,16 @@ def load_checkpoint(path, sig: dict) -> dict:
     return ck
 
 
-def solve(problem: Problem, eta=0.35, mu=0.0, budget=0.0, x0=None, method="SLSQP", maxiter=200, tol=1e-10,
-          checkpoint=None, resume=False, progress=None, strict=True) -> dict:
-    """Optimise; returns a dict with ``x``, ``design``, ``objective``, ``c``, multipliers, history.
+def solve(problem: CoDesignProblem, eta=None, mu=None, budget=None, x0=None, method="SLSQP", maxiter=200,
+          tol=1e-10, checkpoint=None, resume=False, progress=None, strict=True) -> OptimizeResult:
+    """Optimise with scipy (SLSQP or trust-constr) fed by the jitted JAX Jacobian.
 
     Raises :class:`OptimizationError` if the end point is infeasible, and (``strict``) if the
     solver did not report convergence unless the point is feasible with a KKT residual
     below 1e-4; with ``strict=False`` a feasible, unconverged end point is returned with
     ``success`` False."""
     space = problem.space
+    eta, mu, budget = problem._defaults(eta, mu, budget)
     ev = _Evaluator(problem, eta, mu, budget)
     sig = signature(problem, eta, mu, budget, method)
     history: list[dict] = []
@@ -171,14 +213,13 @@ def solve(problem: Problem, eta=0.35, mu=0.0, budget=0.0, x0=None, method="SLSQP
     x = np.asarray(res.x)
     v, J = ev.checked(x)
     record(x, final=True)
-    out = finish(problem, x, v, J, eta, mu, budget)
-    out.update(method=method, success=bool(res.success), message=str(res.message), iterations=int(res.nit),
-               solver_multipliers=solver_lam, history=history, evaluations=ev.calls,
-               rejected_trial_points=ev.rejected)
-    if out["max_violation"] > 1e-6 or (strict and not res.success and out["kkt_residual"] >= 1e-4):
-        raise OptimizationError(f"{method} did not converge: {res.message} (objective {out['objective']:.6g}, "
-                                f"max violation {out['max_violation']:.3g}, KKT residual {out['kkt_residual']:.3g}); "
-                                f"last design {out['design']}")
+    out = finish(problem, x, v, J, eta, mu, budget).replace(
+        method=method, success=bool(res.success), message=str(res.message), iterations=int(res.nit),
+        solver_multipliers=solver_lam, history=history, evaluations=ev.calls, rejected_trial_points=ev.rejected)
+    if out.max_violation > 1e-6 or (strict and not res.success and out.kkt_residual >= 1e-4):
+        raise OptimizationError(f"{method} did not converge: {res.message} (objective {out.objective:.6g}, "
+                                f"max violation {out.max_violation:.3g}, KKT residual {out.kkt_residual:.3g}); "
+                                f"last design {out.design}")
     return out
 
 
@@ -202,64 +243,39 @@ def _projected_residual(x, gf, G, lam, lo, hi) -> float:
     return float(np.linalg.norm(r) / max(np.linalg.norm(gf), 1e-300))
 
 
-def kkt_residual(result: dict, multipliers=None) -> float:
+def kkt_residual(result: OptimizeResult, multipliers=None) -> float:
     """Projected |grad f + sum lambda_i grad c_i| / |grad f| at the optimum for given multipliers."""
-    x, J = np.asarray(result["x"]), np.asarray(result["jacobian"])
-    lam = result["multipliers"] if multipliers is None else np.asarray(multipliers)
-    lo, hi = result["log_bounds"]
+    x, J = np.asarray(result.x), np.asarray(result.jacobian)
+    lam = result.multipliers if multipliers is None else np.asarray(multipliers)
+    lo, hi = result.log_bounds
     return _projected_residual(x, J[0], J[1:], lam, lo, hi)
 
 
-def finish(problem: Problem, x, v, J, eta, mu, budget) -> dict:
-    """Everything the CLI and the tests need about a point x."""
+def finish(problem: CoDesignProblem, x, v, J, eta, mu, budget) -> OptimizeResult:
+    """Everything the CLI and the tests need about a point x (multipliers fitted, KKT residual)."""
     lo, hi = problem.space.log_bounds()
     c = v[1:]
     lam, kkt = fitted_multipliers(x, J, c, lo, hi)
     names = problem.constraint_names()
-    return {
-        "x": np.asarray(x), "design": problem.space.describe(x, problem.actuator_model),
-        "objective": float(v[0]), "c": c, "constraint_names": names, "jacobian": J,
-        "multipliers": lam, "kkt_residual": kkt, "max_violation": float(max(0.0, c.max())),
-        "active": [n for n, ci in zip(names, c) if ci > -ACTIVE_TOL],
-        "at_bounds": [n for n, xi, a, b in zip(problem.space.names, x, lo, hi) if xi <= a + 1e-9 or xi >= b - 1e-9],
-        "log_bounds": (lo, hi), "eta": float(eta), "mu": float(mu), "budget_J": float(budget),
-    }
+    return OptimizeResult(
+        x=np.asarray(x), design=problem.space.describe(x, problem.actuator_model),
+        objective=float(v[0]), c=c, constraint_names=names, jacobian=J,
+        multipliers=lam, kkt_residual=kkt, max_violation=float(max(0.0, c.max())),
+        active=[n for n, ci in zip(names, c) if ci > -ACTIVE_TOL],
+        at_bounds=[n for n, xi, a, b in zip(problem.space.names, x, lo, hi) if xi <= a + 1e-9 or xi >= b - 1e-9],
+        log_bounds=(lo, hi), eta=float(eta), mu=float(mu), budget_J=float(budget))
 
 
-def constraints_json(result: dict) -> dict:
+def constraints_json(result: OptimizeResult) -> dict:
     """JSON 'constraints': normalised value c (<= 0 feasible), multiplier, active flag per constraint."""
-    lam_s = result.get("solver_multipliers")
+    lam_s = result.solver_multipliers
     out = {}
-    for i, n in enumerate(result["constraint_names"]):
-        d = {"c": float(result["c"][i]), "multiplier": float(result["multipliers"][i]),
-             "active": n in result["active"]}
-        if lam_s is not None and len(lam_s) == len(result["c"]):
+    for i, n in enumerate(result.constraint_names):
+        d = {"c": float(result.c[i]), "multiplier": float(result.multipliers[i]),
+             "active": n in result.active}
+        if lam_s is not None and len(lam_s) == len(result.c):
             d["solver_multiplier"] = float(lam_s[i])
         out[n] = d
     return out
 
 
-def pareto_front(problem: Problem, budgets_J, eta=0.35, mu=0.0, x0=None, method="SLSQP", progress=None) -> list:
-    """Best ride for each energy budget W <= b (warm-started along the sweep)."""
-    out = []
-    x = x0
-    for b in budgets_J:
-        try:
-            r = solve(problem, eta, mu, budget=float(b), x0=x, method=method)
-        except OptimizationError as e:  # e.g. a budget below the most any design can harvest
-            out.append({"budget_J": float(b), "infeasible": True, "message": str(e)})
-            continue
-        x = r["x"]
-        out.append(r)
-        if progress is not None:
-            progress(f"budget {b:+.1f} J: objective {r['objective']:.4f}")
-    return out
-
-
-# --------------------------------------------------------------------------- compatibility
-def optimize_rho(p: VehicleParams, tracks, eta=0.35, mu=0.0, x0=None, maxiter=100, ftol=1e-10) -> dict:
-    """LQR weights (rho1 = rho3, rho2, rho4) for the ideal actuator: :func:`solve` on that space."""
-    space = DesignSpace.create(("rho13", "rho2", "rho4"))
-    r = solve(Problem(p, space, tuple(tracks)), eta, mu, x0=x0, maxiter=maxiter, tol=ftol)
-    r["W_J"] = [ENERGY_SCALE_J * float(c) for c in r["c"][: len(tracks)]]
-    return r

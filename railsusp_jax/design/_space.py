@@ -11,7 +11,8 @@ rho13      rho1 = rho3 tied (one entry for both)
 k_t        motor torque constant k_t (N m/A); k_e = k_t  0.05 .. 2
 n          ball-screw pitch n (m/rad)                    1e-4 .. 5e-3
 r_arm      winding resistance r_arm (ohm)                0.2 .. 10
-K_p, K_i   PI force-loop gains (V/N, V/(N s))            0.5 .. 50, 1e-3 .. 50
+pi_kp      PI force-loop proportional gain (V/N)         0.5 .. 50  (alias K_p)
+pi_ki      PI force-loop integral gain (V/(N s))         1e-3 .. 50 (alias K_i)
 c_eq       equivalent damping (k_t/n)^2/r_arm (N s/m)    1e4 .. 1e6
 =========  ===========================================  ======================
 
@@ -21,10 +22,10 @@ optimum is a ray, not a point. When the free weights span that scale (rho1..rho4
 rho13, rho2, rho4), rho2 is held at its start value (the paper's 0.4): nothing is lost,
 and the optimum is unique (``DesignSpace.gauge`` says so; ``fix_scale=False`` keeps it).
 
-``c_eq`` follows from k_t, n and r_arm (eq 17). Freeing it with the
-electromechanical actuator moves the screw pitch, n = k_t / sqrt(c_eq r_arm), so it
-cannot be freed together with ``n``; with the ``eq17`` actuator model (ideal force,
-eq 17 losses) it is the actuator's only parameter.
+``c_eq`` follows from k_t, n and r_arm (eq 17). Setting it moves the screw pitch,
+n = k_t / sqrt(c_eq r_arm), everywhere in the project (``ActuatorParams.with_c_eq``,
+sweeps, designs), so it cannot be freed together with ``n``; with the ``eq17``
+actuator model (ideal force, eq 17 losses) it is the actuator's only parameter.
 """
 
 from __future__ import annotations
@@ -35,22 +36,24 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from .actuator import ActuatorParams
-from .controller import K_O_RHO
+from ..control import K_O_RHO
+from ..model import ActuatorParams
 
 ACTUATOR_FIELDS = {"k_t": "torque_constant", "n": "screw_pitch", "r_arm": "winding_resistance",
-                   "K_p": "pi_proportional_gain", "K_i": "pi_integral_gain"}
+                   "pi_kp": "pi_proportional_gain", "pi_ki": "pi_integral_gain"}
+#: JSON "design" keys of the PI gains before the library redesign (still written)
+LEGACY_KEYS = {"pi_kp": "K_p", "pi_ki": "K_i"}
 ALIASES = {"torque_constant": "k_t", "screw_pitch": "n", "winding_resistance": "r_arm",
-           "pi_proportional_gain": "K_p", "pi_integral_gain": "K_i", "rho": "rho1,rho2,rho3,rho4",
-           "pi": "K_p,K_i", "actuator": "k_t,n,r_arm"}
+           "pi_proportional_gain": "pi_kp", "pi_integral_gain": "pi_ki", "K_p": "pi_kp", "K_i": "pi_ki",
+           "rho": "rho1,rho2,rho3,rho4", "pi": "pi_kp,pi_ki", "actuator": "k_t,n,r_arm"}
 RHO_NAMES = ("rho1", "rho2", "rho3", "rho4")
 DEFAULT_BOUNDS = {
     "rho1": (1e-7, 10.0), "rho2": (1e-3, 100.0), "rho3": (1e-7, 10.0), "rho13": (1e-7, 10.0),
     "rho4": (1e-13, 1e-8), "k_t": (0.05, 2.0), "n": (1e-4, 5e-3), "r_arm": (0.2, 10.0),
-    "K_p": (0.5, 50.0), "K_i": (1e-3, 50.0), "c_eq": (1e4, 1e6),
+    "pi_kp": (0.5, 50.0), "pi_ki": (1e-3, 50.0), "c_eq": (1e4, 1e6),
 }
 UNITS = {"rho1": "-", "rho2": "-", "rho3": "-", "rho4": "N^-2", "k_t": "N m/A", "n": "m/rad",
-         "r_arm": "ohm", "K_p": "V/N", "K_i": "V/(N s)", "c_eq": "N s/m"}
+         "r_arm": "ohm", "pi_kp": "V/N", "pi_ki": "V/(N s)", "c_eq": "N s/m"}
 KNOWN = tuple(DEFAULT_BOUNDS)
 
 
@@ -61,7 +64,7 @@ def parse_vary(spec: str) -> tuple[str, ...]:
         for name in ALIASES.get(raw, raw).split(","):
             if name not in KNOWN:
                 raise ValueError(f"--vary: unknown design variable {raw!r}; expected some of "
-                                 f"{', '.join(KNOWN + ('rho', 'pi', 'actuator'))}")
+                                 f"{', '.join(KNOWN + ('rho', 'pi', 'actuator', 'K_p', 'K_i'))}")
             if name not in out:
                 out.append(name)
     if not out:
@@ -104,7 +107,7 @@ class DesignSpace:
     @classmethod
     def create(cls, names, rho=K_O_RHO, actuator: ActuatorParams | None = None, bounds: dict | None = None,
                tie_back_emf: bool = True, fix_scale: bool = True) -> "DesignSpace":
-        names = tuple(names)
+        names = tuple(ALIASES.get(nm, nm) if nm in ("K_p", "K_i") else nm for nm in names)
         for nm in names:
             if nm not in KNOWN:
                 raise ValueError(f"unknown design variable {nm!r}; expected some of {', '.join(KNOWN)}")
@@ -176,10 +179,7 @@ class DesignSpace:
         if self.tie_back_emf and "k_t" in v:
             changes["back_emf_constant"] = v["k_t"]
         act = dataclasses.replace(act, **changes)
-        if "c_eq" in v:  # n = k_t / sqrt(c_eq r_arm)
-            act = dataclasses.replace(act, screw_pitch=act.torque_constant
-                                      / jnp.sqrt(v["c_eq"] * act.winding_resistance))
-        return act
+        return act.with_c_eq(v["c_eq"]) if "c_eq" in v else act
 
     def c_eq_of(self, x, default: float | None = None):
         """c_eq for the eq (17) model (a free entry, or the actuator's)."""
@@ -197,5 +197,7 @@ class DesignSpace:
             act = self.actuator_of(x)
             for k, f in ACTUATOR_FIELDS.items():
                 out[k] = float(getattr(act, f))
+                if k in LEGACY_KEYS:
+                    out[LEGACY_KEYS[k]] = out[k]
             out["c_eq"] = float(self.c_eq_of(x) if actuator_model == "eq17" else act.c_eq)
         return out

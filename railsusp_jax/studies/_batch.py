@@ -1,98 +1,80 @@
-"""Jitted building blocks for studies and reproduction experiments.
+"""Compiled building blocks shared by the scenarios, sweeps and reproduction experiments.
 
-``lqr_study(p, track, rho)`` and ``passive_study(p, track)`` return ride indices
-(SI) and the mechanical works A+, A- (J), from which every eq (14) energy for any
-eta, mu follows without a new simulation (see :mod:`railsusp_jax.energy`).
+Every run goes through the one closed-loop path (:func:`railsusp_jax.control.build_system`:
+plant built once, Riccati solved once, loop formed once) and is compiled once per track
+length (and substeps); experiments share the compiled programs by running the three
+bundled tracks zero-padded to a common length (:func:`bundled_padded`).
+
+``*_study`` return a flat table (SI) of the ride indices, maximum deflections and the
+works from which every energy of eq (14) / the electrical energy follows for any
+eta, mu (:func:`railsusp_jax.metrics.eq14_from_works`).
 """
 
 from __future__ import annotations
 
-import csv
-import io
+from functools import partial
 
 import jax
 import jax.numpy as jnp
 
-from .controller import design_gain
-from .energy import actuator_signals, mechanical_works
-from .fileio import atomic_write, atomic_write_text
-from .ride import ride_indices
-from .simulate import simulate
-from .system import closed_loop_system, passive_system
+from ..control import build_system
+from ..metrics import DEFAULT_SUBSTEPS, actuator_duty, electrical_works, mechanical_works, ride_indices
+from ..model import ActuatorParams, VehicleParams
+from ..simulate import Simulation, simulate
+from ..track import BUNDLED, bundled_track, pad_to_common
 
 
-def _summarise(res):
-    out = dict(ride_indices(res))
-    U, zd = actuator_signals(res)
-    out["A_plus"], out["A_minus"] = mechanical_works(U, zd, res.dt, mask=res.mask)
+@partial(jax.jit, static_argnames=("engine",))
+def passive_result(p: VehicleParams, track, engine: str = "auto") -> Simulation:
+    """The passive vehicle over ``track`` (compiled once per track length)."""
+    system, _ = build_system(p, "passive")
+    return simulate(system, track, engine=engine)
+
+
+@partial(jax.jit, static_argnames=("engine",))
+def lqr_result(p: VehicleParams, track, rho, engine: str = "auto") -> Simulation:
+    """Ideal-actuator LQR run with weights rho (OutputWeights or rho1..rho4)."""
+    system, _ = build_system(p, "lqr", rho)
+    return simulate(system, track, engine=engine)
+
+
+@partial(jax.jit, static_argnames=("substeps",))
+def em_result(p: VehicleParams, act: ActuatorParams, track, rho, substeps: int = DEFAULT_SUBSTEPS) -> Simulation:
+    """Electromechanical run (46-state linear loop, FOH) with weights rho."""
+    system, _ = build_system(p, "lqr", rho, act)
+    return simulate(system, track, substeps=substeps)
+
+
+def summarise(sim: Simulation, actuator: ActuatorParams | None = None) -> dict:
+    """Ride, deflections, mechanical works (and electrical works and duty for an electromechanical run)."""
+    out = ride_indices(sim)
+    w = mechanical_works(sim)
+    out["A_plus"], out["A_minus"] = w.plus, w.minus
+    if actuator is not None:
+        e = electrical_works(sim)
+        out["P_plus"], out["P_minus"] = e.plus, e.minus
+        d = actuator_duty(sim, actuator)
+        out.update({k: getattr(d, k) for k in d.__dataclass_fields__})
     return out
 
 
-@jax.jit
-def lqr_result(p, track, rho):
-    """Ideal-actuator LQR run (SimResult); compiled once per track length and shared by experiments."""
-    K = design_gain(p, jnp.asarray(rho))
-    return simulate(closed_loop_system(p, K), track, p)
+def passive_study(p, track) -> dict:
+    return summarise(passive_result(p, track))
 
 
-@jax.jit
-def passive_result(p, track):
-    return simulate(passive_system(p), track, p)
+def lqr_study(p, track, rho) -> dict:
+    return summarise(lqr_result(p, track, jnp.asarray(rho)))
 
 
-def lqr_study(p, track, rho):
-    return _summarise(lqr_result(p, track, jnp.asarray(rho)))
+def em_study(p, act, track, rho, substeps: int = DEFAULT_SUBSTEPS) -> dict:
+    return summarise(em_result(p, act, track, jnp.asarray(rho), substeps=substeps), act)
 
 
-def passive_study(p, track):
-    return _summarise(passive_result(p, track))
-
-
-_PADDED = {}
+_PADDED: dict = {}
 
 
 def bundled_padded(name: str):
     """Bundled track zero-padded to the longest bundled track: one compiled program for all three."""
-    from .track import BUNDLED, bundled_track, pad_to_common
-
     if not _PADDED:
         _PADDED.update(zip(BUNDLED, pad_to_common([bundled_track(n) for n in BUNDLED])))
     return _PADDED[name]
-
-
-def valid(res, x):
-    """The valid samples of a (possibly padded) result's array."""
-    return x if res.mask is None else x[: int(jnp.sum(res.mask))]
-
-
-def energies(A_plus, A_minus, eta, mu):
-    """E+, E-, W (J) of eq (14) from the mechanical works."""
-    Ep = (1 + eta) * A_plus
-    Em = -(1 - mu) * (1 - eta) * A_minus
-    return Ep, Em, Ep + Em
-
-
-def eta_at_zero_W(A_plus, A_minus, mu):
-    """eta with W = 0: (1 + eta) A+ = (1 - mu)(1 - eta) A-."""
-    return ((1 - mu) * A_minus - A_plus) / (A_plus + (1 - mu) * A_minus)
-
-
-def write_csv(path, header, rows):
-    buf = io.StringIO()
-    w = csv.writer(buf)
-    w.writerow(header)
-    for r in rows:
-        w.writerow([f"{v:.10g}" if isinstance(v, float) else v for v in r])
-    atomic_write_text(path, buf.getvalue())
-
-
-def save_figure(fig, path):
-    """Atomic PNG save."""
-    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, bbox_inches="tight", format="png"), suffix=".png")
-
-
-def md_table(header, rows) -> str:
-    fmt = lambda v: f"{v:.3g}" if isinstance(v, float) else str(v)  # noqa: E731
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(fmt(v) for v in r) + " |" for r in rows]
-    return "\n".join(lines)

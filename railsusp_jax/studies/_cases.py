@@ -1,59 +1,209 @@
-"""Named simulation cases used by the CLI and the experiments."""
+"""The named simulation cases of the CLI and Section VI: scenarios A (eq 18 switching),
+B (K_o alone) and C (passive), with the ideal or the electromechanical actuator.
+
+:func:`run_case` returns a typed :class:`CaseResult`; :func:`case_json` turns it into the
+JSON of ``railsusp simulate --json`` (paper units). Every case goes through the one
+closed-loop path (:func:`railsusp_jax.control.build_system`) and a compiled run.
+"""
 
 from __future__ import annotations
 
-from .controller import K_O_RHO
-from .params import VehicleParams
-from .ride import ride_indices, ride_report
-from .simulate import simulate
-from .system import passive_system
-from .track import Track
+import dataclasses
+from functools import partial
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..control import K_FRUGAL_RHO, OutputWeights, SwitchingSettings, build_system, lqr_design_checked, switching_system
+from ..metrics import (DEFAULT_SUBSTEPS, RAD_S_TO_RPM, RIDE_UNITS, ActuatorDuty, Deflections, EnergyFlows, RideIndices,
+                       actuator_duty, deflections, electrical_energy, electrical_energy_history, energy,
+                       energy_history, eq14_from_works, equivalent_eta, mechanical_works, ride, storage_report)
+from ..model import ActuatorParams, VehicleParams
+from ..simulate import DiffraxSimulator, Simulation, simulate
+from ..track import Track
+
+CONTROLLERS = ("passive", "lqr", "switching")
+ACTUATORS = ("ideal", "electromechanical")
 
 
-def run_case(track: Track, p: VehicleParams, controller: str = "passive", engine: str = "auto",
-             rho=None, eta: float = 0.35, mu: float = 0.0, actuator: str = "ideal", act=None,
-             substeps: int | None = None, voltage_limit=None, current_limit=None, switching=None) -> dict:
-    """Simulate one case and return a JSON-ready dict (paper units).
+@dataclasses.dataclass(frozen=True)
+class CaseResult:
+    """One simulated case: the run, its ride and deflections, energies (J) and metadata.
 
-    Scenarios of Section VI: A = ``controller="switching"``, B = ``"lqr"`` (K_o only),
-    C = ``"passive"``. A and B carry the storage history ``storage_J`` from E_ini."""
-    if controller == "switching":
-        from .switching import run_switching_case
+    ``energy`` is eq (14) (for the electromechanical actuator the estimate from f_act and
+    zdot), ``electrical`` the electrical energy int v_a i_a, ``storage`` the storage
+    level W(t) = E_ini + consumed energy as (t, W) and, for switching, ``blend`` lambda_s(t)."""
 
-        return run_switching_case(track, p, electromechanical=(actuator == "electromechanical"), act=act,
-                                  settings=switching, substeps=substeps, rho_o=rho if rho is not None else K_O_RHO)
-    if actuator == "electromechanical":
-        if controller != "lqr":
-            raise ValueError("--actuator electromechanical needs --controller lqr (or switching)")
-        from .electromech import DEFAULT_SUBSTEPS, run_em_case
+    controller: str
+    actuator: str
+    sim: Simulation
+    ride: RideIndices
+    deflections: Deflections
+    speed: float
+    engine: str
+    substeps: int = 1
+    weights: OutputWeights | None = None
+    eta: float | None = None
+    mu: float | None = None
+    energy: EnergyFlows | None = None
+    electrical: EnergyFlows | None = None
+    duty: ActuatorDuty | None = None
+    actuator_params: ActuatorParams | None = None
+    storage: tuple | None = None
+    blend: np.ndarray | None = None
+    settings: SwitchingSettings | None = None
+    weights_frugal: OutputWeights | None = None
+    closed_loop: dict = dataclasses.field(default_factory=dict)
+    limits: dict | None = None
 
-        out = run_em_case(track, p, act, rho=rho, eta=eta, mu=mu,
-                          substeps=DEFAULT_SUBSTEPS if substeps is None else substeps,
-                          voltage_limit=voltage_limit, current_limit=current_limit, with_history=True)
-        return _with_storage(out, switching)
-    if actuator != "ideal":
+
+@partial(jax.jit, static_argnames=("engine",))
+def _passive_run(p, track, engine):
+    return simulate(build_system(p, "passive")[0], track, engine=engine)
+
+
+@partial(jax.jit, static_argnames=("substeps", "engine"))
+def _lqr_run(p, track, weights, actuator, substeps, engine, voltage_limit, current_limit):
+    system, sol = build_system(p, "lqr", weights, actuator, voltage_limit=voltage_limit, current_limit=current_limit)
+    A = system.lin.A if hasattr(system, "lin") else system.A
+    simulator = DiffraxSimulator(rtol=1e-8, atol=1e-10) if hasattr(system, "lin") else None
+    sim = simulate(system, track, engine="auto" if simulator is not None else engine, substeps=substeps,
+                   simulator=simulator)
+    return sim, sol, A
+
+
+@eqx.filter_jit
+def _switching_run(system, track, substeps):
+    return simulate(system, track, substeps=substeps, simulator=DiffraxSimulator(rtol=1e-8, atol=1e-10))
+
+
+def _check_finite(sim: Simulation, what: str) -> None:
+    if not bool(jnp.all(jnp.isfinite(sim.y))):
+        raise FloatingPointError(f"{what} produced non-finite values (unstable loop or solver failure)")
+
+
+def run_case(track: Track, p: VehicleParams, controller: str = "passive", engine: str = "auto", rho=None,
+             eta: float = 0.35, mu: float = 0.0, actuator: str = "ideal", act: ActuatorParams | None = None,
+             substeps: int | None = None, voltage_limit=None, current_limit=None,
+             switching: SwitchingSettings | None = None, rho_frugal=None) -> CaseResult:
+    """Simulate one case. Scenarios of Section VI: A = ``controller="switching"``,
+    B = ``"lqr"`` (K_o only, with its storage history), C = ``"passive"``."""
+    if controller not in CONTROLLERS:
+        raise ValueError(f"unknown controller {controller!r}; expected one of {CONTROLLERS}")
+    if actuator not in ACTUATORS:
         raise ValueError(f"unknown actuator {actuator!r}; expected 'ideal' or 'electromechanical'")
+    em = actuator == "electromechanical"
+    act = (ActuatorParams() if act is None else act) if em else None
+    settings = SwitchingSettings() if switching is None else switching
+    eng = "foh" if engine == "auto" else engine
     if controller == "passive":
-        system = passive_system(p)
-        res = simulate(system, track, p, engine=engine)
-        out = ride_report(ride_indices(res))
-        out["_result"] = res
-        out.update({"controller": "passive", "engine": "foh" if engine == "auto" else engine,
-                    "speed_m_s": float(p.speed)})
+        if em:
+            raise ValueError("--actuator electromechanical needs --controller lqr (or switching)")
+        sim = _passive_run(p, track, engine)
+        return CaseResult("passive", actuator, sim, ride(sim), deflections(sim), float(p.speed), eng)
+    w = OutputWeights.of(rho)
+    if controller == "switching":
+        return _switching_case(track, p, act, settings, w, OutputWeights.of(rho_frugal) if rho_frugal is not None
+                               else None, 1 if substeps is None else substeps)
+    limited = voltage_limit is not None or current_limit is not None
+    if limited and not em:
+        raise ValueError("--voltage-limit/--current-limit need --actuator electromechanical")
+    sub = (DEFAULT_SUBSTEPS if em else 1) if substeps is None else substeps
+    _, diag = lqr_design_checked(p, w)  # host-side Riccati diagnostics (raises on a bad solve)
+    sim, sol, A_lin = _lqr_run(p, track, w, act, sub, engine, voltage_limit, current_limit)
+    eig = np.linalg.eigvals(np.asarray(A_lin))
+    if np.max(eig.real) >= 0:
+        raise ValueError(f"{'electromechanical ' if em else ''}closed loop is unstable (max Re = "
+                         f"{np.max(eig.real):.4g} 1/s); check the weights"
+                         + (", PI gains and actuator parameters" if em else ""))
+    _check_finite(sim, "the closed-loop simulation")
+    cl = {"max_real_part": float(np.max(eig.real)), "riccati_residual": diag["residual"]}
+    t = np.asarray(sim.valid(sim.t))
+    if not em:
+        W_t = np.asarray(sim.valid(energy_history(sim, eta, mu)))
+        return CaseResult("lqr", actuator, sim, ride(sim), deflections(sim), float(p.speed), eng, sub, w, eta, mu,
+                          energy=energy(sim, eta, mu), storage=(t, settings.E_ini + W_t), settings=settings,
+                          closed_loop=cl)
+    osc = eig[np.abs(eig.imag) > 2 * np.pi * 100]
+    cl.update(states=int(eig.size), actuator_modes_hz=sorted({round(float(abs(z.imag)) / (2 * np.pi), 1)
+                                                              for z in osc}),
+              note="eigenvalues of the unsaturated (linear) loop" if limited else "linear loop")
+    works = mechanical_works(sim)
+    W_t = np.asarray(sim.valid(electrical_energy_history(sim, mu)))
+    return CaseResult("lqr", actuator, sim, ride(sim), deflections(sim), float(p.speed),
+                      "diffrax" if limited else "foh", sub, w, eta, mu,
+                      energy=eq14_from_works(works.plus, works.minus, eta, mu), electrical=electrical_energy(sim, mu),
+                      duty=actuator_duty(sim, act), actuator_params=act, storage=(t, settings.E_ini + W_t),
+                      settings=settings, closed_loop=cl, limits={"voltage_V": voltage_limit, "current_A": current_limit})
+
+
+def _switching_case(track, p, act, settings, w_o, w_f, substeps) -> CaseResult:
+    # the storage is an ODE state (exact quadrature): no substeps needed for the energy; the adaptive
+    # solver resolves the 200-300 Hz actuator modes between the 5 ms samples itself
+    system = switching_system(p, w_o, w_f, settings, act)
+    sim = _switching_run(system, track, substeps)
+    _check_finite(sim, "the switching simulation")
+    t = np.asarray(sim.t)
+    return CaseResult("switching", "electromechanical" if act is not None else "ideal", sim, ride(sim),
+                      deflections(sim), float(p.speed), "diffrax", substeps, w_o, settings.eta, settings.mu,
+                      actuator_params=act, storage=(t, np.asarray(sim["storage_J"])),
+                      blend=np.asarray(sim["lambda_s"]), settings=settings,
+                      weights_frugal=OutputWeights.of(K_FRUGAL_RHO if w_f is None else w_f))
+
+
+def case_json(r: CaseResult) -> dict:
+    """The JSON of ``railsusp simulate --json`` (paper units: mm/s^2, mrad/s^2, mm, J)."""
+    out = {"ride": r.ride.paper_units(), "ride_units": dict(RIDE_UNITS), "deflection": r.deflections.paper_units()}
+    if r.controller == "passive":
+        out.update(controller="passive", engine=r.engine, speed_m_s=r.speed)
         return out
-    from .controller import run_lqr_case
-
-    return _with_storage(run_lqr_case(track, p, engine=engine, rho=rho, eta=eta, mu=mu, with_history=True),
-                         switching)
-
-
-def _with_storage(out: dict, switching) -> dict:
-    """Scenario B: storage level E_ini + W(t) (exact, no smoothing) from the run's energy history."""
-    from .switching import SwitchingSettings, storage_report
-
-    s = SwitchingSettings() if switching is None else switching
-    t, W = out.pop("_history")
-    out.update(storage_report(t, s.E_ini + W, E_th=s.E_th))
+    if r.controller == "switching":
+        s = r.settings
+        out.update(storage_report(r.storage[0], r.storage[1], r.blend, s.E_th))
+        out.update({"controller": "switching", "scenario": "A", "actuator_model": r.actuator, "engine": "diffrax",
+                    "substeps": r.substeps, "speed_m_s": r.speed,
+                    "settings": {k: float(getattr(s, k)) for k in SwitchingSettings.__dataclass_fields__},
+                    "rho_o": list(r.weights.to_dict().values()), "rho_p": list(r.weights_frugal.to_dict().values())})
+        return out
+    rho = r.weights.to_dict()
+    if r.actuator == "ideal":
+        out["energy"] = r.energy.to_dict()
+        out.update({"controller": "lqr", "engine": r.engine, "speed_m_s": r.speed, "rho": rho, "eta": r.eta,
+                    "mu": r.mu, "closed_loop": dict(r.closed_loop)})
+    else:
+        d, a = r.duty, r.actuator_params
+        out["energy_electrical"] = r.electrical.to_dict()
+        out["energy"] = {**r.energy.to_dict(), "note": "eq (14) estimate from f_act and zdot of this run"}
+        works = mechanical_works(r.sim)
+        n = float(a.screw_pitch)
+        limit_rpm = 3000.0
+        out["actuator"] = {
+            "c_eq": float(a.c_eq),
+            "peak_motor_speed_rpm": float(d.peak_motor_speed) * RAD_S_TO_RPM,
+            "rms_motor_speed_rpm": float(d.rms_motor_speed) * RAD_S_TO_RPM,
+            "rms_torque_Nm": float(d.rms_torque), "peak_torque_Nm": float(d.peak_torque),
+            "rated_torque_Nm": float(d.rms_torque),
+            "rms_current_A": float(d.rms_current), "peak_current_A": float(d.peak_current),
+            "rms_voltage_V": float(d.rms_voltage), "peak_voltage_V": float(d.peak_voltage),
+            "rms_force_N": float(d.rms_force), "peak_force_N": float(d.peak_force),
+            "stroke_max_mm": float(d.stroke_max) * 1e3,
+            "force_tracking_error": float(d.tracking_error),
+            "screw_pitch_m_per_rad": n,
+            "screw_pitch_for_speed_limit_m_per_rad": float(d.peak_zdot) / (limit_rpm / RAD_S_TO_RPM),
+            "speed_limit_rpm": limit_rpm,
+            "equivalent_eta": float(equivalent_eta(r.electrical.W, works.plus, works.minus, r.mu)),
+            "torque_eq16_rms_Nm": n * float(d.rms_force), "torque_eq16_peak_Nm": n * float(d.peak_force),
+        }
+        cl = dict(r.closed_loop)
+        out["closed_loop"] = {"states": cl["states"], "max_real_part": cl["max_real_part"], "note": cl["note"],
+                              "actuator_modes_hz": cl["actuator_modes_hz"], "riccati_residual": cl["riccati_residual"]}
+        out["limits"] = dict(r.limits)
+        out.update({"controller": "lqr", "actuator_model": "electromechanical", "engine": r.engine,
+                    "substeps": r.substeps, "speed_m_s": r.speed, "eta": r.eta, "mu": r.mu, "rho": rho})
+    s = r.settings
+    out.update(storage_report(r.storage[0], r.storage[1], E_th=s.E_th))
     out["scenario"] = "B"
     out["E_ini_J"] = float(s.E_ini)
     return out

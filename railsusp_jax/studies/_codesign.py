@@ -1,6 +1,6 @@
 """``railsusp optimize``: one co-design run, JSON-ready, with baselines and robustness.
 
-Builds the :class:`~railsusp_jax.problem.Problem` from names, solves it (SLSQP,
+Builds the :class:`~railsusp_jax.design.CoDesignProblem` from names, solves it (SLSQP,
 trust-constr or the JAX augmented Lagrangian), checkpoints every iteration into
 ``out/checkpoint.json`` and reports the optimum against the paper's hand-tuned design
 (K_o with Table VI) and the passive vehicle per track, the energy without smoothing,
@@ -17,77 +17,18 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
-from .auglag import solve_al_stepwise
-from .design import DesignSpace, parse_bounds, parse_vary
-from .fileio import atomic_write_text, save_json
-from .optimize import OptimizationError, constraints_json, finish, load_checkpoint, signature, solve
-from .params import VehicleParams
-from .problem import Limits, Problem
-from .ride import RIDE_KEYS
-from .track import BUNDLED
-
-METHODS = ("SLSQP", "trust-constr", "auglag")
-
-
-def parse_objective(spec: str) -> tuple:
-    """'yca' or 'yca:1,psic:0.5' -> (('yca', 1.0), ('psic', 0.5))."""
-    out = []
-    for item in [s.strip() for s in spec.split(",") if s.strip()]:
-        name, _, w = item.partition(":")
-        if name not in RIDE_KEYS:
-            raise ValueError(f"--objective: unknown ride index {name!r}; expected some of {', '.join(RIDE_KEYS)}")
-        try:
-            out.append((name, float(w) if w else 1.0))
-        except ValueError:
-            raise ValueError(f"--objective: weight of {name!r} must be a number, got {w!r}") from None
-    if not out:
-        raise ValueError("--objective: empty")
-    return tuple(out)
+from ..design import METHODS, CoDesignProblem, DesignSpace, Limits, optimize, parse_bounds, parse_objective, parse_vary
+from ..metrics import RIDE_KEYS
+from ..model import VehicleParams
+from ..track import BUNDLED
+from ._batch import passive_study
+from ._report import SYNTHETIC_NOTE, atomic_write_text, save_json, save_figure
 
 
 def _passive(p, track):
-    from .study import passive_study
-
     s = passive_study(p, track)
     return {k: float(s[k]) * 1e3 for k in RIDE_KEYS}
-
-
-def _auglag(problem, eta, mu, budget, x0, checkpoint, resume, progress, outer=12):
-    space = problem.space
-    lo, hi = space.log_bounds()
-    sig = signature(problem, eta, mu, budget, "auglag")
-    fun = lambda x: problem.evaluate(x, eta, mu, budget)  # noqa: E731
-    state, start, history = None, 0, []
-    if resume:
-        ck = load_checkpoint(checkpoint, sig)
-        state, start, history = ck["state"], len(ck["history"]), ck["history"]
-    t0 = time.time()
-
-    def on_step(j, carry, info):
-        x = np.asarray(carry[0])
-        e = {"iteration": j + 1, "objective": float(info["objective"]), "max_violation": float(info["max_violation"]),
-             "x": [float(v) for v in x], "design": space.describe(x, problem.actuator_model),
-             "inner_iterations": int(info["inner"]), "penalty": float(info["penalty"]), "seconds": time.time() - t0}
-        history.append(e)
-        if checkpoint is not None:
-            save_json(checkpoint, {"signature": sig, "x": e["x"], "history": history, "finished": j + 1 == outer,
-                                   "state": [np.asarray(s).tolist() for s in carry]})
-        if progress is not None:
-            progress(e)
-
-    r = solve_al_stepwise(fun, jnp.asarray(space.x0() if x0 is None else x0), lo, hi, outer=outer, state=state,
-                          start=start, on_step=on_step)
-    x = np.asarray(r["x"])
-    v, J = jax.jit(lambda z: problem.jacobian(z, eta, mu, budget))(jnp.asarray(x))
-    out = finish(problem, x, np.asarray(v), np.asarray(J), eta, mu, budget)
-    out.update(method="auglag", success=out["max_violation"] < 1e-6, message="fixed outer iterations",
-               iterations=len(history), solver_multipliers=np.asarray(r["multipliers"]), history=history)
-    if not out["success"]:
-        raise OptimizationError(f"augmented Lagrangian ended infeasible (max violation {out['max_violation']:.3g}) "
-                                f"at design {out['design']}")
-    return out
 
 
 def run(tracks, p: VehicleParams | None = None, actuator_model="ideal", eta=0.35, mu=0.0, vary="rho",
@@ -103,21 +44,17 @@ def run(tracks, p: VehicleParams | None = None, actuator_model="ideal", eta=0.35
     names = parse_vary(vary) if isinstance(vary, str) else tuple(vary)
     space = DesignSpace.create(names, actuator=actuator, bounds=parse_bounds(bounds) if isinstance(bounds, str)
                                else bounds)
-    problem = Problem(p, space, tuple(tracks), actuator_model=actuator_model,
-                      objective=parse_objective(objective) if isinstance(objective, str) else objective,
-                      limits=limits or Limits())
+    problem = CoDesignProblem(tuple(tracks), p, space, actuator_model=actuator_model, objective=objective,
+                              limits=limits or Limits(), eta=eta, mu=mu, budget=budget)
     checkpoint = None if out is None else Path(out) / "checkpoint.json"
     t0 = time.time()
-    if method == "auglag":
-        r = _auglag(problem, eta, mu, budget, None, checkpoint, resume, progress)
-    else:
-        r = solve(problem, eta, mu, budget, method=method, maxiter=maxiter, tol=tol, checkpoint=checkpoint,
-                  resume=resume, progress=progress, strict=strict)
+    r = optimize(problem, method, maxiter=maxiter, tol=tol, checkpoint=checkpoint, resume=resume, progress=progress,
+                 strict=strict)
     seconds = time.time() - t0
 
     # the paper's design (the start point: K_o, Table VI) on the same problem
     x_paper = space.x0()
-    rep_opt = problem.report(r["x"], eta, mu, budget)
+    rep_opt = problem.report(r.x, eta, mu, budget)
     rep_paper = problem.report(x_paper, eta, mu, budget)
     per_track = {}
     for t in tracks:
@@ -129,7 +66,7 @@ def run(tracks, p: VehicleParams | None = None, actuator_model="ideal", eta=0.35
         o["synthetic"] = bool(getattr(t, "synthetic", False))
         per_track[t.name] = o
     res = {
-        "design": r["design"], "objective": r["objective"], "constraints": constraints_json(r),
+        "design": r.design, "objective": r.objective, "constraints": r.constraints,
         "objective_definition": " + ".join(f"{w:g} * {k}" for k, w in problem.objective)
                                 + " (mm/s^2 or mrad/s^2, mean over the tracks)",
         "constraint_convention": "c <= 0 feasible, normalised: W/10 J, stroke/60 mm, primary/10 mm, "
@@ -142,25 +79,23 @@ def run(tracks, p: VehicleParams | None = None, actuator_model="ideal", eta=0.35
         "paper_design": {"design": space.describe(x_paper, actuator_model), "objective": rep_paper["objective"],
                          "per_track": rep_paper["per_track"],
                          "max_violation": max(0.0, max(rep_paper["constraints"].values()))},
-        "improvement_over_paper_pct": 100 * (1 - r["objective"] / rep_paper["objective"]),
-        "kkt_residual": r["kkt_residual"], "active": r["active"], "at_bounds": r["at_bounds"],
-        "solver": {"method": r["method"], "success": r["success"], "message": r["message"],
-                   "iterations": r["iterations"], "seconds": seconds},
-        "history": [{k: v for k, v in h.items() if k != "x"} for h in r["history"]],
-        "x": [float(v) for v in r["x"]],
+        "improvement_over_paper_pct": 100 * (1 - r.objective / rep_paper["objective"]),
+        "kkt_residual": r.kkt_residual, "active": r.active, "at_bounds": r.at_bounds,
+        "solver": {"method": r.method, "success": r.success, "message": r.message,
+                   "iterations": r.iterations, "seconds": seconds},
+        "history": [{k: v for k, v in h.items() if k != "x"} for h in r.history],
+        "x": [float(v) for v in r.x],
     }
     if exact_check:  # the energy without the softplus smoothing, at the optimum
-        exact = Problem(p, space, tuple(tracks), actuator_model=actuator_model, objective=problem.objective,
-                        limits=problem.limits, smooth_width=None)
-        m = jax.jit(lambda z: exact.measures(z, eta, mu))(jnp.asarray(r["x"]))
+        exact = problem.replace(smooth_width=None)
+        m = jax.jit(lambda z: exact.measures(z, eta, mu))(jnp.asarray(r.x))
         for j, t in enumerate(tracks):
             per_track[t.name]["W_exact_J"] = float(m["W"][j])
     if validate is None:
         validate = []
     if validate:
-        vprob = Problem(p, space, tuple(validate), actuator_model=actuator_model, objective=problem.objective,
-                        limits=problem.limits)
-        v_opt = vprob.report(r["x"], eta, mu, budget)
+        vprob = problem.replace(tracks=tuple(validate))
+        v_opt = vprob.report(r.x, eta, mu, budget)
         v_pap = vprob.report(x_paper, eta, mu, budget)
         res["robustness"] = {}
         for t in validate:
@@ -171,8 +106,7 @@ def run(tracks, p: VehicleParams | None = None, actuator_model="ideal", eta=0.35
             o["synthetic"] = bool(getattr(t, "synthetic", False))
             res["robustness"][t.name] = o
     if any(getattr(t, "synthetic", False) for t in list(tracks) + list(validate)):
-        res["note"] = ("bundled tracks are synthetic stand-ins for the paper's (non-public) measured sections; "
-                       "compare ratios and trends, not absolute values")
+        res["note"] = SYNTHETIC_NOTE
     if out is not None:
         write_outputs(Path(out), res)
     return res
@@ -195,13 +129,13 @@ def plot_convergence(res: dict, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .study import save_figure
-
     h = res["history"]
     it = [e["iteration"] for e in h]
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.8))
     ax[0].plot(it, [e["objective"] for e in h], "o-", label="optimiser")
-    ax[0].axhline(res["paper_design"]["objective"], color="k", ls="--", label="paper design (K_o, Table VI)")
+    paper_label = ("paper design (K_o, Table VI)" if res["actuator_model"] == "electromechanical"
+                   else "paper design (K_o)")
+    ax[0].axhline(res["paper_design"]["objective"], color="k", ls="--", label=paper_label)
     ax[0].set_xlabel("iteration")
     ax[0].set_ylabel(f"objective ({res['objective_definition'].split(' (')[0]}) [mm/s$^2$]")
     ax[0].legend()

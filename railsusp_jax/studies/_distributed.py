@@ -23,7 +23,7 @@ from pathlib import Path
 
 import jax
 
-from .fileio import save_json
+from .._fileio import save_json
 
 
 def initialize(coordinator: str, num_processes: int, process_id: int) -> tuple[int, int]:

@@ -1,40 +1,37 @@
-"""``railsusp reproduce``: run the registered experiments of ``experiments/``.
+"""``railsusp reproduce``: run the registered experiments.
 
-Each experiment module defines ``NAME``, ``TITLE`` and ``run(out_dir, quick, progress)``
-returning ``{"markdown": str, "data": dict}``; it writes its own CSV/JSON/PNG files
-into ``out_dir``. ``report.md`` collects the markdown of all experiments, our
-numbers beside the paper's. Files are written atomically (temp + rename).
+The experiments live in the repository's top-level ``experiments/`` folder, shipped in
+the wheel as ``railsusp_jax._data.experiments`` (so an installed package finds them from
+any directory). Each experiment module defines ``NAME``, ``TITLE`` and
+``run(out_dir, quick, progress)`` returning ``{"markdown": str, "data": dict}``; it
+writes its own CSV/JSON/PNG files into ``out_dir``. ``report.md`` collects the markdown
+of all experiments, our numbers beside the paper's. Files are written atomically.
 """
 
 from __future__ import annotations
 
-import importlib.util
+import importlib
+import importlib.resources
 import sys
 import time
 from pathlib import Path
 
-from .fileio import atomic_write_text, save_json  # noqa: F401  (re-exported for experiments)
-from .track import track_dir
+from ._report import atomic_write_text, save_json
 
-EXPERIMENTS_DIR = track_dir().parent / "experiments"
+EXPERIMENTS_PACKAGE = "railsusp_jax._data.experiments"
 #: run order (dependency order of the paper's sections)
 REGISTRY = ["table1", "table2", "fig3", "fig4", "fig6", "fig7", "section6", "comfort_spectral", "optimised"]
 
 
 def load_experiment(name: str):
-    f = EXPERIMENTS_DIR / f"{name}.py"
-    if not f.exists():
-        raise ValueError(f"experiment {name!r} not found at {f}")
-    if str(EXPERIMENTS_DIR.parent) not in sys.path:
-        sys.path.insert(0, str(EXPERIMENTS_DIR.parent))
-    spec = importlib.util.spec_from_file_location(f"experiments.{name}", f)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    if name not in available():
+        raise ValueError(f"experiment {name!r} not found; available: {available()}")
+    return importlib.import_module(f"{EXPERIMENTS_PACKAGE}.{name}")
 
 
 def available() -> list[str]:
-    return [n for n in REGISTRY if (EXPERIMENTS_DIR / f"{n}.py").exists()]
+    files = importlib.resources.files(EXPERIMENTS_PACKAGE)
+    return [n for n in REGISTRY if files.joinpath(f"{n}.py").is_file()]
 
 
 def main(out: str = "reproduce_out", quick: bool = False, only: list[str] | None = None) -> int:

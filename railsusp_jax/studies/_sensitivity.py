@@ -11,12 +11,10 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from .controller import K_O_RHO, design_gain
-from .energy import energy_from_result
-from .params import VehicleParams
-from .ride import ride_indices
-from .simulate import simulate
-from .system import closed_loop_system
+from ..control import K_O_RHO, build_system
+from ..metrics import energy, ride_indices
+from ..model import VehicleParams
+from ..simulate import simulate
 
 OUTPUT_KEYS = ("yc", "yc1", "yc2", "yca", "psic", "thetac", "E_plus", "E_minus", "W")
 PARAM_KEYS = ("rho1", "rho2", "rho3", "rho4", "eta", "mu", "speed")
@@ -33,10 +31,11 @@ def ride_and_energy(theta: dict, p: VehicleParams, track, smooth_width=None) -> 
     """Ride indices (SI) and E+, E-, W (J) as differentiable functions of theta."""
     p = p.replace(speed=theta["speed"])
     rho = jnp.stack([theta["rho1"], theta["rho2"], theta["rho3"], theta["rho4"]])
-    K = design_gain(p, rho)
-    res = simulate(closed_loop_system(p, K), track, p)
+    system, _ = build_system(p, "lqr", rho)
+    res = simulate(system, track)
     out = {k: v for k, v in ride_indices(res).items() if k in OUTPUT_KEYS + ("secondary_max", "primary_max")}
-    out.update(energy_from_result(res, theta["eta"], theta["mu"], smooth_width))
+    e = energy(res, theta["eta"], theta["mu"], smooth_width)
+    out.update(E_plus=e.E_plus, E_minus=e.E_minus, W=e.W)
     return out
 
 

@@ -8,7 +8,8 @@ with several devices, each chunk is sharded over a 1-D device mesh along the bat
 
 Sweepable: rho1..rho4, eta, mu, every VehicleParams field (speed, secondary_lateral_stiffness,
 ...), with ``--actuator electromechanical`` every ActuatorParams field (torque_constant,
-screw_pitch, ...) and ``c_eq`` (set through the winding resistance: r_arm = (k_t/n)^2 / c_eq).
+screw_pitch, ...) and ``c_eq`` (set through the screw pitch, n = k_t / sqrt(c_eq r_arm), as
+everywhere in the project: :meth:`ActuatorParams.with_c_eq`).
 """
 
 from __future__ import annotations
@@ -20,17 +21,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .actuator import ACTUATOR_INFO, ActuatorParams
-from .controller import K_O_RHO, design_gain
-from .energy import actuator_signals, mechanical_works
-from .params import PARAM_INFO, VehicleParams
-from .ride import ride_indices
-from .simulate import simulate
-from .system import closed_loop_system, passive_system
+from ..control import K_O_RHO, build_system
+from ..metrics import RIDE_KEYS, eq14_from_works, electrical_from_works
+from ..model import ACTUATOR_INFO, PARAM_INFO, ActuatorParams, VehicleParams
+from ..simulate import simulate
+from ._batch import summarise
 
 ENERGY_PARAMS = ("eta", "mu")
 RHO = ("rho1", "rho2", "rho3", "rho4")
-RIDE_KEYS = ("yc", "yc1", "yc2", "yca", "psic", "thetac")
 
 
 def parse_spec(spec: str) -> tuple[str, np.ndarray]:
@@ -64,36 +62,21 @@ def _check_names(names, actuator):
 
 
 def _point_fn(p: VehicleParams, track, controller: str, actuator: str, names: tuple, substeps: int):
-    """f(values (n_sim,)) -> dict of SI outputs for one simulated design."""
+    """f(values (n_sim,)) -> dict of SI outputs for one simulated design (the one closed-loop path)."""
+    keys = RIDE_KEYS + ("secondary_max", "primary_max")
 
     def f(vals):
         d = dict(zip(names, vals))
         vp = p.replace(**{k: v for k, v in d.items() if k in PARAM_INFO}) if any(k in PARAM_INFO for k in d) else p
         rho = jnp.stack([d.get(k, K_O_RHO[i]) for i, k in enumerate(RHO)])
-        if controller == "passive":
-            res = simulate(passive_system(vp), track, vp)
-        elif actuator == "electromechanical":
-            from .electromech import electrical_works
-            from .actuator import electromechanical_system
-            act = ActuatorParams()
-            ach = {k: v for k, v in d.items() if k in ACTUATOR_INFO}
-            if "c_eq" in d:
-                ach["winding_resistance"] = (act.torque_constant / act.screw_pitch) ** 2 / d["c_eq"]
-            if ach:
-                act = ActuatorParams(**{**{k: getattr(act, k) for k in ACTUATOR_INFO}, **ach})
-            res = simulate(electromechanical_system(vp, act, design_gain(vp, rho)), track, vp, substeps=substeps)
-            out = dict(ride_indices(res))
-            out["P_plus"], out["P_minus"] = electrical_works(res)
-            U, zd = actuator_signals(res)
-            out["A_plus"], out["A_minus"] = mechanical_works(U, zd, res.dt, mask=res.mask)
-            return {k: out[k] for k in RIDE_KEYS + ("secondary_max", "primary_max", "A_plus", "A_minus",
-                                                     "P_plus", "P_minus")}
-        else:
-            res = simulate(closed_loop_system(vp, design_gain(vp, rho)), track, vp)
-        out = dict(ride_indices(res))
-        U, zd = actuator_signals(res)
-        out["A_plus"], out["A_minus"] = mechanical_works(U, zd, res.dt, mask=res.mask)
-        return {k: out[k] for k in RIDE_KEYS + ("secondary_max", "primary_max", "A_plus", "A_minus")}
+        act = None
+        if controller != "passive" and actuator == "electromechanical":
+            act = ActuatorParams().replace(**{k: v for k, v in d.items() if k in ACTUATOR_INFO or k == "c_eq"})
+        system, _ = build_system(vp, controller, rho, act)
+        out = summarise(simulate(system, track, substeps=substeps if act is not None else 1), act)
+        extra = ("A_plus", "A_minus") if controller != "passive" else ()
+        extra += ("P_plus", "P_minus") if act is not None else ()
+        return {k: out[k] for k in keys + extra}
 
     return f
 
@@ -177,15 +160,15 @@ def run_sweep(specs: list[str], track, p: VehicleParams | None = None, controlle
             for m in mus:
                 row = {**base, "eta": float(e), "mu": float(m), **ride, **defl, "design_index": int(i)}
                 if controller != "passive":
-                    Ap, Am = float(res["A_plus"][j]), float(res["A_minus"][j])
-                    row.update(E_plus=(1 + e) * Ap, E_minus=-(1 - m) * (1 - e) * Am)
-                    row["W"] = row["E_plus"] + row["E_minus"]
+                    en = eq14_from_works(float(res["A_plus"][j]), float(res["A_minus"][j]), float(e), float(m))
+                    row.update(E_plus=en.E_plus, E_minus=en.E_minus, W=en.W)
                     if "P_plus" in res:
-                        Pp, Pm = float(res["P_plus"][j]), float(res["P_minus"][j])
-                        row.update(W_elec=Pp - (1 - m) * Pm, E_plus_elec=Pp, E_minus_elec=-(1 - m) * Pm)
+                        el = electrical_from_works(float(res["P_plus"][j]), float(res["P_minus"][j]), float(m))
+                        row.update(W_elec=el.W, E_plus_elec=el.E_plus, E_minus_elec=el.E_minus)
                 rows.append(row)
     columns = list(rows[0]) if rows else []
     log_params = [s.split("=", 1)[0].strip() for s in specs if s.rstrip().endswith(":log")]
     return {"params": {n: v.tolist() for n, v in parsed}, "log_params": log_params,
             "simulated_designs": int(len(idx)),
-            "rows": rows, "columns": columns, "controller": controller, "actuator": actuator}
+            "rows": rows, "columns": columns, "controller": controller, "actuator": actuator,
+            "c_eq_moves": "screw_pitch"}

@@ -1,0 +1,17 @@
+"""``railsusp reproduce``: regenerate the paper's tables and figures into a report."""
+
+from __future__ import annotations
+
+from ..studies import _reproduce
+
+
+def add_parser(sub):
+    r = sub.add_parser("reproduce", help="regenerate the paper's tables and figures")
+    r.add_argument("--out", default="reproduce_out")
+    r.add_argument("--quick", action="store_true", help="reduced grids and shorter optimisations")
+    r.add_argument("--only", nargs="*", help="run only these experiments")
+    r.set_defaults(func=run)
+
+
+def run(args) -> int:
+    return _reproduce.main(out=args.out, quick=args.quick, only=args.only)

@@ -1,0 +1,74 @@
+"""``railsusp simulate``: one case over a track (scenarios A/B/C of Section VI)."""
+
+from __future__ import annotations
+
+from ..control import SwitchingSettings
+from ..metrics import comfort_indices
+from ..studies import case_json, run_case
+from ..track import resolve_track
+from ._common import actuator, emit, energy_parent, json_parent, track_meta, vehicle, vehicle_parent, weights_parent
+
+
+def add_parser(sub):
+    s = sub.add_parser("simulate", help="simulate the vehicle over a track and print ride indices",
+                       parents=[vehicle_parent(), weights_parent(), energy_parent(), json_parent()])
+    s.add_argument("--track", required=True, help="bundled name (section1..3) or CSV path")
+    s.add_argument("--controller", default="passive", choices=["passive", "lqr", "switching"],
+                   help="passive (scenario C), lqr = K_o (B), switching = eq (18) K_o/frugal gain (A)")
+    s.add_argument("--E-ini", dest="E_ini", type=float, default=-50.0, help="initial storage level (J)")
+    s.add_argument("--E-th", dest="E_th", type=float, default=-50.0, help="switching threshold (J)")
+    s.add_argument("--hysteresis", type=float, default=1.0, help="hysteresis band (J)")
+    s.add_argument("--ramp-time", type=float, default=0.5, help="lambda_s ramp time (s)")
+    s.add_argument("--engine", default="auto", choices=["auto", "foh", "diffrax"])
+    s.add_argument("--actuator", default="ideal", choices=["ideal", "electromechanical"],
+                   help="ideal force (U = -Kx) or DC motor + ball screw with PI force loop (eq 15)")
+    s.add_argument("--voltage-limit", type=float, default=None, help="motor voltage limit (V), nonlinear option")
+    s.add_argument("--current-limit", type=float, default=None, help="motor current limit (A), nonlinear option")
+    s.add_argument("--substeps", type=int, default=None,
+                   help="refine the 0.25 m track grid (default 1 ideal, 4 electromechanical)")
+    s.set_defaults(func=run)
+
+
+def _text(out, args, track, p) -> str:
+    r, d = out["ride"], out["deflection"]
+    lines = [f"track {track.name} ({out['track']['length_km']:.2f} km, RMS {out['track']['rms_mm']:.2f} mm)"
+             f"{' [synthetic stand-in]' if track.synthetic else ''}, controller {args.controller}, "
+             f"V = {p.speed:g} m/s, engine {out['engine']}\n",
+             f"  RMS y_c  {r['yc']:8.2f}  y_c1 {r['yc1']:8.2f}  y_c2 {r['yc2']:8.2f}  y_ca {r['yca']:8.2f}  mm/s^2\n",
+             f"  RMS psi_c {r['psic']:7.2f}  theta_c {r['thetac']:7.2f}  mrad/s^2\n",
+             f"  max deflection: secondary {d['secondary_max_mm']:.2f} mm, primary {d['primary_max_mm']:.3f} mm\n"]
+    if "energy" in out:
+        e = out["energy"]
+        lines.append(f"  energy eq (14) (eta {args.eta:g}, mu {args.mu:g}): E+ {e['E_plus']:.2f} J, "
+                     f"E- {e['E_minus']:.2f} J, W {e['W']:.2f} J\n")
+    if "storage_J" in out:
+        lines.append(f"  storage: final {out['final_storage_J']:.2f} J, max {out['max_storage_J']:.2f} J (E_th "
+                     f"{args.E_th:g} J)" + (f", {out['switches']} switches ({out['switches_per_minute']:.1f}/min)"
+                                            if "switches" in out else "") + "\n")
+    if "energy_electrical" in out:
+        e, a = out["energy_electrical"], out["actuator"]
+        lines.append(f"  electrical energy v_a i_a (mu {args.mu:g}): E+ {e['E_plus']:.2f} J, E- {e['E_minus']:.2f} J, "
+                     f"W {e['W']:.2f} J; equivalent eta {100 * a['equivalent_eta']:.1f} %\n")
+        lines.append(f"  actuator: c_eq {a['c_eq']:.4g} N s/m, motor speed peak {a['peak_motor_speed_rpm']:.0f} rpm, "
+                     f"torque rated (RMS) {a['rms_torque_Nm']:.3f} N m, peak {a['peak_torque_Nm']:.3f} N m, "
+                     f"force tracking error {100 * a['force_tracking_error']:.2f} %\n")
+        cl = out["closed_loop"]
+        lines.append(f"  closed loop: {cl['states']} states, max Re {cl['max_real_part']:.4f}"
+                     f" 1/s, actuator modes {cl['actuator_modes_hz']} Hz\n")
+    return "".join(lines)
+
+
+def run(args) -> int:
+    p = vehicle(args)
+    track = resolve_track(args.track)
+    sw = SwitchingSettings(E_ini=args.E_ini, E_th=args.E_th, hysteresis_J=args.hysteresis, ramp_time_s=args.ramp_time,
+                           mu=args.mu, eta=args.eta)
+    res = run_case(track, p, controller=args.controller, engine=args.engine, rho=args.rho, eta=args.eta,
+                   mu=args.mu, actuator=args.actuator, act=actuator(args), substeps=args.substeps,
+                   voltage_limit=args.voltage_limit, current_limit=args.current_limit, switching=sw)
+    out = case_json(res)
+    out["track"] = track_meta(track)
+    if res.controller != "switching" and res.actuator == "ideal":
+        out["comfort"] = comfort_indices(res.sim)
+    emit(out, args.json, _text(out, args, track, p))
+    return 0

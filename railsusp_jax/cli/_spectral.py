@@ -1,0 +1,59 @@
+"""``railsusp spectral``: frequency-domain ride and expected energy for a track PSD."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..control import K_O_RHO, build_system, lqr_design_checked
+from ..metrics import RIDE_KEYS, RIDE_UNITS, expected_energy_rate, frequency, omega_grid, output_psd, spectral_ride, wd
+from ..model import ActuatorParams
+from ..track import resolve_track
+from ._common import (actuator, emit, energy_parent, json_parent, parse_band, vehicle, vehicle_parent,
+                      weights_parent)
+
+
+def add_parser(sub):
+    sp = sub.add_parser("spectral", help="frequency-domain ride and expected energy for a track PSD",
+                        parents=[vehicle_parent(), weights_parent(), energy_parent(), json_parent()])
+    sp.add_argument("--psd", default="german-low", help="german-low|german-high|fra-1..fra-6 or a track FILE")
+    sp.add_argument("--rms", type=float, default=1.0, help="track RMS within the band (mm)")
+    sp.add_argument("--band", type=parse_band, default=(3.0, 70.0), help="wavelength band LMIN:LMAX (m)")
+    sp.add_argument("--controller", default="passive", choices=["passive", "lqr"])
+    sp.add_argument("--actuator", default="ideal", choices=["ideal", "electromechanical"],
+                    help="electromechanical: the 46-state linear loop (eq 14 energy from f_act, zdot)")
+    sp.add_argument("--points", type=int, default=4000, help="frequency points")
+    sp.set_defaults(func=run)
+
+
+def run(args) -> int:
+    p = vehicle(args)
+    band = args.band
+    om = omega_grid(p.speed, band, args.points)
+    if args.psd in ("german-low", "german-high") or args.psd.startswith("fra-"):
+        St = frequency.track_psd_time(args.psd, om, p.speed, args.rms, band)
+        source = args.psd
+    else:  # a measured track file: its PSD estimated by Welch
+        St = frequency.track_psd_time_from_track(resolve_track(args.psd), om, p.speed, args.rms, band)
+        source = f"Welch PSD of {args.psd}"
+    if args.controller == "passive" and args.actuator == "electromechanical":
+        raise ValueError("spectral: --actuator electromechanical needs --controller lqr")
+    act = (actuator(args) or ActuatorParams()) if args.actuator == "electromechanical" else None
+    if args.controller == "lqr":
+        lqr_design_checked(p, K_O_RHO if args.rho is None else args.rho)  # raises on a bad Riccati solve
+    sysm, _ = build_system(p, args.controller, args.rho, act)
+    sr = spectral_ride(sysm, St, om)
+    out = {"ride": {k: float(sr[k]) * 1e3 for k in RIDE_KEYS}, "ride_units": dict(RIDE_UNITS),
+           "psd": source, "band_m": list(band), "rms_mm": args.rms, "speed_m_s": float(p.speed),
+           "controller": args.controller, "actuator": args.actuator}
+    f, S = output_psd(sysm, St, om, "yc_dd")
+    aw = float(np.sqrt(np.trapezoid(np.asarray(S) * np.abs(np.asarray(wd(f))) ** 2, np.asarray(f))))
+    out["comfort"] = {"yc_wd_rms_m_s2": aw}
+    if args.controller == "lqr":
+        out["energy_rate_W"] = expected_energy_rate(sysm, St, om, args.eta, args.mu).to_dict()
+        out["eta"], out["mu"] = args.eta, args.mu
+    r = out["ride"]
+    text = (f"spectral ({source}, RMS {args.rms} mm, band {band[0]:g}-{band[1]:g} m, V {p.speed:g} m/s, "
+            f"{args.controller}): y_ca {r['yca']:.2f} mm/s^2, psi_c {r['psic']:.2f}, theta_c {r['thetac']:.2f} "
+            "mrad/s^2" + (f"; expected W {out['energy_rate_W']['W']:.3f} J/s" if "energy_rate_W" in out else "") + "\n")
+    emit(out, args.json, text)
+    return 0
