@@ -11,6 +11,8 @@ The names below are the public API; ``CoDesignProblem``, ``optimize`` and
 ``OptimizeResult`` load the design layer (scipy.optimize, optax) on first use.
 """
 
+import importlib as _importlib
+
 import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
@@ -30,9 +32,7 @@ _LAZY = {"CoDesignProblem": "design", "optimize": "design", "OptimizeResult": "d
 
 def __getattr__(name):
     if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        return getattr(_importlib.import_module(f".{_LAZY[name]}", __name__), name)
     raise AttributeError(f"module 'railsusp_jax' has no attribute {name!r}")
 
 

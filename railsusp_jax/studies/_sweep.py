@@ -20,6 +20,7 @@ import math
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ..control import K_O_RHO, build_system
 from ..metrics import RIDE_KEYS, eq14_from_works, electrical_from_works
@@ -91,8 +92,6 @@ def batched_runner(p, track, controller, actuator, names, substeps=1, devices=No
     f_local = jax.vmap(_point_fn(p, track, controller, actuator, tuple(names), substeps))
     sharding = None
     if devices is not None and len(devices) > 1:
-        from jax.sharding import Mesh, NamedSharding, PartitionSpec
-
         mesh = Mesh(np.array(devices), ("batch",))
         sharding = NamedSharding(mesh, PartitionSpec("batch"))
         f = jax.jit(jax.shard_map(f_local, mesh=mesh, in_specs=PartitionSpec("batch"),

@@ -11,7 +11,7 @@ import jax
 import numpy as np
 import pytest
 
-from railsusp_jax.sensitivity import default_theta, ride_and_energy
+from railsusp_jax.studies import default_theta, ride_and_energy
 
 REL_STEP = 1e-4
 

@@ -10,9 +10,8 @@ import numpy as np
 import pytest
 
 import railsusp_jax as rs
-from railsusp_jax.controller import K_O_RHO
-from railsusp_jax.study import lqr_study
-from railsusp_jax.sweep import parse_spec, run_sweep
+from railsusp_jax.control import K_O_RHO
+from railsusp_jax.studies import lqr_study, parse_spec, run_sweep
 
 
 def test_parse_spec_and_errors():
@@ -40,7 +39,7 @@ SCRIPT = r"""
 import json, sys
 import jax
 import railsusp_jax as rs
-from railsusp_jax.sweep import run_sweep
+from railsusp_jax.studies import run_sweep
 t = rs.bundled_track("section3")
 specs = ["rho4=2e-11:8e-11:4:log"]
 a = run_sweep(specs, t, devices=jax.devices()[:2])

@@ -7,7 +7,7 @@ from railsusp_jax.cli import main
 
 @pytest.mark.slow
 def test_reproduce_quick(tmp_path, capsys):
-    # the paper's experiments; "optimised" (issue #5) is covered by tests/test_optimize.py and test_codesign.py
+    # the paper's experiments; "optimised" (issue #5) is covered by tests/design/test_optimize.py and tests/studies/test_codesign.py
     rc = main(["reproduce", "--quick", "--out", str(tmp_path), "--only", "table1", "table2", "fig3", "fig4", "fig6",
                "fig7", "section6", "comfort_spectral"])
     assert rc == 0

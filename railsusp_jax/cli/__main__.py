@@ -1,0 +1,5 @@
+"""``python -m railsusp_jax.cli``: the ``railsusp`` command."""
+
+from ._main import main
+
+raise SystemExit(main())
