@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..model import ActivePlant, VehicleParams, active_plant
-from ..model._params import concrete_values
+from ..model._params import concrete_values, value_repr
 from ._riccati import care, care_jvp, check_riccati
 
 K_O_RHO = (0.01, 0.4, 0.01, 4e-11)
@@ -69,6 +69,9 @@ class OutputWeights(eqx.Module):
 
     def to_dict(self) -> dict[str, float]:
         return {k: float(getattr(self, k)) for k in ("rho1", "rho2", "rho3", "rho4")}
+
+    def __repr__(self):
+        return value_repr(self)
 
 
 def _plant(p) -> ActivePlant:

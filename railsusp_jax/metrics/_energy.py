@@ -26,6 +26,7 @@ import jax
 import jax.numpy as jnp
 
 from ..model import electrical_power_parts, eq14_power_parts, soft_pos
+from ..model._params import value_repr
 from ..simulate import Simulation
 
 
@@ -39,12 +40,18 @@ class EnergyFlows(eqx.Module):
     def to_dict(self) -> dict[str, float]:
         return {"E_plus": float(self.E_plus), "E_minus": float(self.E_minus), "W": float(self.W)}
 
+    def __repr__(self):
+        return value_repr(self)
+
 
 class Works(eqx.Module):
     """Integrals of the positive and negative parts of a power, summed over actuators (J, >= 0)."""
 
     plus: jnp.ndarray
     minus: jnp.ndarray
+
+    def __repr__(self):
+        return value_repr(self)
 
 
 def trapezoid(y, dt, mask=None):

@@ -11,6 +11,7 @@ from __future__ import annotations
 import equinox as eqx
 import jax.numpy as jnp
 
+from ..model._params import value_repr
 from ..simulate import Simulation
 
 RIDE_KEYS = ("yc", "yc1", "yc2", "yca", "psic", "thetac")
@@ -50,6 +51,9 @@ class RideIndices(eqx.Module):
         """mm/s^2 and mrad/s^2 (host floats), keyed like the CLI's ``"ride"``."""
         return {k: float(getattr(self, k)) * 1e3 for k in RIDE_KEYS}
 
+    def __repr__(self):
+        return value_repr(self)
+
 
 class Deflections(eqx.Module):
     """Maximum secondary (actuator stroke) and primary lateral deflections over the run (m)."""
@@ -59,6 +63,9 @@ class Deflections(eqx.Module):
 
     def paper_units(self) -> dict[str, float]:
         return {"secondary_max_mm": float(self.secondary_max) * 1e3, "primary_max_mm": float(self.primary_max) * 1e3}
+
+    def __repr__(self):
+        return value_repr(self)
 
 
 def ride(sim: Simulation) -> RideIndices:

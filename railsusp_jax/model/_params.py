@@ -167,6 +167,18 @@ def validate(p: VehicleParams, source: str = "VehicleParams") -> VehicleParams:
     return p
 
 
+def value_repr(obj) -> str:
+    """``Name(field=value, ...)`` with concrete scalars printed as numbers (for small result modules)."""
+    parts = []
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        try:
+            parts.append(f"{f.name}={float(v):.6g}")
+        except (TypeError, ValueError, jax.errors.ConcretizationTypeError):
+            parts.append(f"{f.name}={getattr(v, 'shape', v)}")
+    return f"{type(obj).__name__}({', '.join(parts)})"
+
+
 def wheelset_offsets(p: VehicleParams):
     """d = [0, 2a, 2l, 2l + 2a] (m): distance of each wheelset behind the leading one."""
     a, l = p.half_wheelbase, p.bogie_pivot_half_spacing
