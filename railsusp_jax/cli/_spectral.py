@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control import K_O_RHO, build_system, lqr_design_checked
+from ..control import build_system
 from ..metrics import RIDE_KEYS, RIDE_UNITS, expected_energy_rate, frequency, omega_grid, output_psd, spectral_ride, wd
 from ..model import ActuatorParams
 from ..track import resolve_track
@@ -38,9 +38,9 @@ def run(args) -> int:
     if args.controller == "passive" and args.actuator == "electromechanical":
         raise ValueError("spectral: --actuator electromechanical needs --controller lqr")
     act = (actuator(args) or ActuatorParams()) if args.actuator == "electromechanical" else None
-    if args.controller == "lqr":
-        lqr_design_checked(p, K_O_RHO if args.rho is None else args.rho)  # raises on a bad Riccati solve
-    sysm, _ = build_system(p, args.controller, args.rho, act)
+    sysm, sol = build_system(p, args.controller, args.rho, act)
+    if sol is not None:
+        sol.check()  # raises RiccatiError on an untrustworthy solve
     sr = spectral_ride(sysm, St, om)
     out = {"ride": {k: float(sr[k]) * 1e3 for k in RIDE_KEYS}, "ride_units": dict(RIDE_UNITS),
            "psd": source, "band_m": list(band), "rms_mm": args.rms, "speed_m_s": float(p.speed),

@@ -148,6 +148,7 @@ class CoDesignProblem:
             sim = simulate(system, track, substeps=self.substeps)
             out = ride_indices(sim)
             out["W"] = electrical_energy(sim, mu, self.smooth_width).W
+            out["W_exact"] = electrical_energy(sim, mu).W
             m = sim.mask
             w = jnp.stack([sim["motor_speed1"], sim["motor_speed2"]], axis=1)
             i = jnp.stack([sim["i_a1"], sim["i_a2"]], axis=1)
@@ -158,9 +159,10 @@ class CoDesignProblem:
         sim = simulate(system, track)
         out = ride_indices(sim)
         if self.actuator_model == "ideal":
-            out["W"] = energy(sim, eta, mu, self.smooth_width).W
+            en = lambda w: energy(sim, eta, mu, w).W  # noqa: E731
         else:
-            out["W"] = eq17_energy(sim, self.space.c_eq_of(x), mu, self.smooth_width).W
+            en = lambda w: eq17_energy(sim, self.space.c_eq_of(x), mu, w).W  # noqa: E731
+        out["W"], out["W_exact"] = en(self.smooth_width), en(None)
         return out
 
     def closed_loop_matrix(self, x, forward_mode=False):
@@ -213,12 +215,12 @@ class CoDesignProblem:
 
     def report(self, x, eta=None, mu=None, budget=None, measures=None) -> dict:
         """JSON-ready per-track values in the paper's units."""
-        m = self.measures(x, eta, mu) if measures is None else measures
+        m = jax.jit(lambda z: self.measures(z, eta, mu))(jnp.asarray(x)) if measures is None else measures
         obj, c = self.from_measures(m, budget)
         tracks = {}
         for j, name in enumerate(self.track_names):
             d = {"ride": {k: float(m[k][j]) * 1e3 for k in RIDE_KEYS},
-                 "W_J": float(m["W"][j]),
+                 "W_J": float(m["W"][j]), "W_exact_J": float(m["W_exact"][j]),
                  "secondary_stroke_mm": float(m["secondary_max"][j]) * 1e3,
                  "primary_deflection_mm": float(m["primary_max"][j]) * 1e3}
             if self.actuator_model == "electromechanical":

@@ -85,7 +85,7 @@ def validate_actuator(a: ActuatorParams, source: str) -> ActuatorParams:
     for name, (sym, unit, kind) in ACTUATOR_INFO.items():
         arr = concrete_values(name, getattr(a, name), source)
         if arr is not None:
-            check_range(f"{name}", arr, kind, sym, unit, f"{source}: actuator")
+            check_range(name, arr, kind, sym, unit, source)
     return a
 
 

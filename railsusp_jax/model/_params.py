@@ -120,10 +120,11 @@ class VehicleParams(eqx.Module):
 
 
 def concrete_values(name: str, value: Any, where: str) -> np.ndarray | None:
-    """The concrete value(s) of a field as a float array; None for a tracer (checked where it is built)."""
-    if isinstance(value, jax.core.Tracer):
+    """The concrete value(s) of a field as a float array; None for a tracer (checked where it is built)
+    or None itself (a pytree prefix such as a vmap ``in_axes`` spec)."""
+    if isinstance(value, jax.core.Tracer) or value is None:
         return None
-    if isinstance(value, (bool, str, bytes)) or value is None:
+    if isinstance(value, (bool, str, bytes)):
         raise ValueError(f"{where}: '{name}' must be a number, got {value!r}")
     try:
         arr = np.asarray(value, dtype=float)

@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..control import K_FRUGAL_RHO, OutputWeights, SwitchingSettings, build_system, lqr_design_checked, switching_system
+from ..control import K_FRUGAL_RHO, OutputWeights, SwitchingSettings, build_system, switching_system
 from ..metrics import (DEFAULT_SUBSTEPS, RAD_S_TO_RPM, RIDE_UNITS, ActuatorDuty, Deflections, EnergyFlows, RideIndices,
                        actuator_duty, deflections, electrical_energy, electrical_energy_history, energy,
                        energy_history, eq14_from_works, equivalent_eta, mechanical_works, ride, storage_report)
@@ -111,8 +111,8 @@ def run_case(track: Track, p: VehicleParams, controller: str = "passive", engine
     if limited and not em:
         raise ValueError("--voltage-limit/--current-limit need --actuator electromechanical")
     sub = (DEFAULT_SUBSTEPS if em else 1) if substeps is None else substeps
-    _, diag = lqr_design_checked(p, w)  # host-side Riccati diagnostics (raises on a bad solve)
     sim, sol, A_lin = _lqr_run(p, track, w, act, sub, engine, voltage_limit, current_limit)
+    diag = sol.check()  # host-side Riccati diagnostics of the one solve (raises RiccatiError on a bad one)
     eig = np.linalg.eigvals(np.asarray(A_lin))
     if np.max(eig.real) >= 0:
         raise ValueError(f"{'electromechanical ' if em else ''}closed loop is unstable (max Re = "

@@ -86,11 +86,6 @@ def run(tracks, p: VehicleParams | None = None, actuator_model="ideal", eta=0.35
         "history": [{k: v for k, v in h.items() if k != "x"} for h in r.history],
         "x": [float(v) for v in r.x],
     }
-    if exact_check:  # the energy without the softplus smoothing, at the optimum
-        exact = problem.replace(smooth_width=None)
-        m = jax.jit(lambda z: exact.measures(z, eta, mu))(jnp.asarray(r.x))
-        for j, t in enumerate(tracks):
-            per_track[t.name]["W_exact_J"] = float(m["W"][j])
     if validate is None:
         validate = []
     if validate:
