@@ -24,15 +24,18 @@ import numpy as np
 import scipy.signal
 
 import railsusp_jax as rs
-from railsusp_jax.actuator import ActuatorParams
-from railsusp_jax.controller import K_O_RHO, design_gain
-from railsusp_jax.electromech import em_result
-from railsusp_jax.energy import (actuator_signals, energy_flows, energy_grid, energy_grid_from_works,
-                                 mechanical_works)
-from railsusp_jax.fileio import save_json
-from railsusp_jax.ride import ride_indices
+from railsusp_jax.control import K_O_RHO, close_loop, lqr_design
+from railsusp_jax.metrics import actuator_signals, energy, energy_grid, mechanical_works, ride, trapezoid
+from railsusp_jax.model import ActuatorParams, eq14_power_parts
 from railsusp_jax.simulate import foh_discretize, simulate, wheelset_inputs
-from railsusp_jax.system import closed_loop_system
+from railsusp_jax.studies import em_result, save_json
+
+
+def full_power_W(sim, eta, mu):
+    """Eq (14) W integrated from the full power signal (the baseline the works identity replaces)."""
+    U, zd = actuator_signals(sim)
+    pos, neg = eq14_power_parts(U * zd, eta, mu)
+    return jnp.sum(trapezoid(pos, sim.dt, sim.mask)) + jnp.sum(trapezoid(neg, sim.dt, sim.mask))
 
 
 def best(f, repeat):
@@ -59,15 +62,14 @@ def main(argv=None):
     p = rs.VehicleParams()
     track = rs.bundled_track("section1")
     rho0 = jnp.asarray(K_O_RHO)
-    K = design_gain(p, rho0)
-    sysm = closed_loop_system(p, K)
-    w, dt = wheelset_inputs(track, p)
+    sysm = close_loop(p, lqr_design(p, rho0))
+    w, dt = wheelset_inputs(track, sysm)
     out = {"machine": {"devices": [str(d) for d in jax.devices()], "note": "bundled synthetic track section1"}}
 
     # 1. one simulation
-    sim = jax.jit(lambda s, w: simulate(s, track, p).y)
-    out["compile_simulation_s"] = timed_compile(lambda: sim(sysm, w))
-    t_jax = best(lambda: sim(sysm, w), R)
+    sim = jax.jit(lambda s: simulate(s, track).y)
+    out["compile_simulation_s"] = timed_compile(lambda: sim(sysm))
+    t_jax = best(lambda: sim(sysm), R)
     A, E, C, D = (np.asarray(v) for v in (sysm.A, sysm.E, sysm.C, sysm.D))
     wn = np.asarray(w)
     tt = float(dt) * np.arange(wn.shape[0])
@@ -91,9 +93,8 @@ def main(argv=None):
 
     # 2. value_and_grad vs forward
     def objective(rho):
-        res = simulate(closed_loop_system(p, design_gain(p, rho)), track, p)
-        U, zd = actuator_signals(res)
-        return ride_indices(res)["yca"] + 1e-3 * energy_flows(U, zd, res.dt, 0.35, 0.0)["W"]
+        res = simulate(close_loop(p, lqr_design(p, rho)), track)
+        return ride(res).yca + 1e-3 * energy(res, 0.35, 0.0).W
 
     fwd = jax.jit(objective)
     vg = jax.jit(jax.value_and_grad(objective))
@@ -103,22 +104,24 @@ def main(argv=None):
     out["gradient"] = {"forward_s": t_f, "value_and_grad_s": t_vg, "ratio": t_vg / t_f}
 
     # 3. eta x mu grid
-    res = simulate(sysm, track, p)
-    U, zd = actuator_signals(res)
+    res = simulate(sysm, track)
     etas, mus = jnp.linspace(0.05, 0.5, 50), jnp.linspace(0.0, 0.5, 50)
-    grid = jax.jit(energy_grid)
-    grid(U, zd, res.dt, etas, mus).block_until_ready()
 
     @jax.jit
-    def grid_fast(U, zd, dt, etas, mus):  # the works once, then the exact identity on the grid
-        Ap, Am = mechanical_works(U, zd, dt)
-        return energy_grid_from_works(Ap, Am, etas, mus)
+    def grid(res, etas, mus):  # vmap of the full-power W over both axes
+        return jax.vmap(lambda e: jax.vmap(lambda m: full_power_W(res, e, m))(mus))(etas)
 
-    grid_fast(U, zd, res.dt, etas, mus).block_until_ready()
-    out["eta_mu_grid"] = {"points": 2500, "seconds": best(lambda: grid_fast(U, zd, res.dt, etas, mus), R),
-                          "vmap_full_power_seconds": best(lambda: grid(U, zd, res.dt, etas, mus), R),
-                          "max_abs_difference_J": float(jnp.max(jnp.abs(grid(U, zd, res.dt, etas, mus)
-                                                                       - grid_fast(U, zd, res.dt, etas, mus))))}
+    grid(res, etas, mus).block_until_ready()
+
+    @jax.jit
+    def grid_fast(res, etas, mus):  # the works once, then the exact identity on the grid
+        return energy_grid(mechanical_works(res), etas, mus)
+
+    grid_fast(res, etas, mus).block_until_ready()
+    out["eta_mu_grid"] = {"points": 2500, "seconds": best(lambda: grid_fast(res, etas, mus), R),
+                          "vmap_full_power_seconds": best(lambda: grid(res, etas, mus), R),
+                          "max_abs_difference_J": float(jnp.max(jnp.abs(grid(res, etas, mus)
+                                                                       - grid_fast(res, etas, mus))))}
 
     # 4. 64 designs: vmap batch vs loop
     rhos = jnp.stack([jnp.asarray(K_O_RHO) * jnp.array([1.0, 1.0, 1.0, s]) for s in np.geomspace(0.5, 2.0, 64)])

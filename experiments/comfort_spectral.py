@@ -6,21 +6,20 @@ import numpy as np
 import scipy.signal
 
 import railsusp_jax as rs
-from railsusp_jax import spectral
-from railsusp_jax.comfort import comfort_indices, wd
-from railsusp_jax.controller import K_O_RHO, design_gain_jit
-from railsusp_jax.reproduce import save_json
-from railsusp_jax.ride import ride_indices
-from railsusp_jax.study import bundled_padded, lqr_result, md_table, passive_result, save_figure, valid, write_csv
-from railsusp_jax.system import closed_loop_system, passive_system
+from railsusp_jax.control import K_O_RHO, close_loop, lqr_design
+from railsusp_jax.metrics import (comfort_indices, omega_grid, output_psd, ride_indices, spectral_ride,
+                                  track_psd_time_from_track, wd)
+from railsusp_jax.model import passive
+from railsusp_jax.studies import bundled_padded, lqr_result, md_table, passive_result, save_figure, save_json, write_csv
 
 NAME = "comfort_spectral"
 TITLE = "Comfort (EN 12299 W_d, Sperling W_z) and frequency-domain ride prediction"
 BAND = (3.0, 70.0)
 
 
-_ride = jax.jit(spectral.spectral_ride)
-_psd = jax.jit(lambda sysm, p, St, om: spectral.output_psd(sysm, p, St, om, "yc_dd"))
+_ride = jax.jit(spectral_ride)
+_psd = jax.jit(lambda sysm, St, om: output_psd(sysm, St, om, "yc_dd"))
+_active = jax.jit(lambda p, rho: close_loop(p, lqr_design(p, rho)))
 
 
 def run(out_dir, quick=False, progress=print):
@@ -29,9 +28,8 @@ def run(out_dir, quick=False, progress=print):
     import matplotlib.pyplot as plt
 
     p = rs.VehicleParams()
-    K = design_gain_jit(p, jnp.asarray(K_O_RHO))
-    systems = {"passive": passive_system(p), "active": closed_loop_system(p, K)}
-    om = spectral.omega_grid(p.speed, BAND, 1500 if quick else 4000)
+    systems = {"passive": passive(p), "active": _active(p, jnp.asarray(K_O_RHO))}
+    om = omega_grid(p.speed, BAND, 1500 if quick else 4000)
     data, rows_sp, rows_cf = {}, [], []
     fig, axes = plt.subplots(1, 1 if quick else 3, figsize=(7, 4.8) if quick else (19, 4.8), squeeze=False)
     axes = axes[0]
@@ -41,11 +39,11 @@ def run(out_dir, quick=False, progress=print):
         progress(name)
         tp = bundled_padded(name)
         t = rs.bundled_track(name)
-        St = spectral.track_psd_time_from_track(t, om, p.speed, t.info()["rms_mm"], BAND)
+        St = track_psd_time_from_track(t, om, p.speed, t.info()["rms_mm"], BAND)
         d = {}
         for label, res in (("passive", passive_result(p, tp)), ("active", lqr_result(p, tp, jnp.asarray(K_O_RHO)))):
             ri = ride_indices(res)
-            sr = _ride(systems[label], p, St, om)
+            sr = _ride(systems[label], St, om)
             cf = comfort_indices(res)
             d[label] = {"time_yca": float(ri["yca"]) * 1e3, "spectral_yca": float(sr["yca"]) * 1e3,
                         "time_psic": float(ri["psic"]) * 1e3, "spectral_psic": float(sr["psic"]) * 1e3,
@@ -56,9 +54,9 @@ def run(out_dir, quick=False, progress=print):
             rows_cf.append([name, label, cf["yc"]["wd_rms_m_s2"], cf["yc1"]["wd_rms_m_s2"], cf["yc"]["N_y"],
                             cf["yc1"]["N_y"], cf["yc"]["sperling_wz"], cf["yc1"]["sperling_wz"],
                             cf["yc2"]["sperling_wz"]])
-            f, S = _psd(systems[label], p, St, om)
+            f, S = _psd(systems[label], St, om)
             ax.loglog(np.asarray(f), np.asarray(S), label=f"{label}: spectral", lw=1.5)
-            y = np.asarray(valid(res, res["yc_dd"]))
+            y = np.asarray(res.valid(res["yc_dd"]))
             fw, Pw = scipy.signal.welch(y, fs=1 / float(res.dt), nperseg=2048)
             sel = (fw >= float(f[0])) & (fw <= float(f[-1]))
             ax.loglog(fw[sel], Pw[sel], ".", ms=2, label=f"{label}: time domain (Welch)")
@@ -86,7 +84,7 @@ def run(out_dir, quick=False, progress=print):
     md = ("Spectral prediction from each track's Welch PSD (band 3-70 m, wheelset delays exact) against the "
           "time-domain run. The bundled tracks are short and section 2 is not stationary (rough last 1.5 km), "
           "so a few % of scatter is expected; on a long stationary track the agreement is within 0.5 % "
-          "(tests/test_spectral.py).\n\n" + md_table(hs, rows_sp)
+          "(tests/metrics/test_frequency.py).\n\n" + md_table(hs, rows_sp)
           + "\n\nComfort: W_d-weighted RMS, N_y = 6 a_YP95 (lateral part of EN 12299 N_MV, 5 s windows) and "
             "Sperling W_z (lateral). The paper reports plain RMS only.\n\n" + md_table(hc, rows_cf)
           + "\n\n![psd](comfort_spectral/psd_yc.png)")

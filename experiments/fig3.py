@@ -4,9 +4,9 @@ import jax.numpy as jnp
 import numpy as np
 
 import railsusp_jax as rs
-from railsusp_jax.controller import K_O_RHO
-from railsusp_jax.reproduce import save_json
-from railsusp_jax.study import bundled_padded, valid, energies, lqr_study, md_table, passive_study, save_figure, write_csv
+from railsusp_jax.control import K_O_RHO
+from railsusp_jax.metrics import eq14_from_works
+from railsusp_jax.studies import bundled_padded, lqr_study, md_table, passive_study, save_figure, save_json, write_csv
 
 NAME = "fig3"
 TITLE = "Fig 3 - impact of rho1 = rho3, rho2 and rho4 on ride and energy (section1)"
@@ -48,9 +48,9 @@ def run(out_dir, quick=False, progress=print):
         progress(f"sweep {label} ({len(xs)} designs)")
         res = [lqr_study(p, track, jnp.asarray(mk(float(v)))) for v in xs]
         rms = np.array([float(r[idx]) * 1e3 for r in res])
-        E = [energies(r["A_plus"], r["A_minus"], ETA, MU) for r in res]
-        Ep = np.array([float(e[0]) for e in E])
-        Em = np.array([float(e[1]) for e in E])
+        E = [eq14_from_works(r["A_plus"], r["A_minus"], ETA, MU) for r in res]
+        Ep = np.array([float(e.E_plus) for e in E])
+        Em = np.array([float(e.E_minus) for e in E])
         x0 = _crossover(xs, Ep, Em)
         data[label] = {"x": xs.tolist(), f"rms_{idx}": rms.tolist(), "E_plus": Ep.tolist(), "E_minus": Em.tolist(),
                        "crossover": x0, "passive_rms": float(pas[idx]) * 1e3}

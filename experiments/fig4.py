@@ -1,16 +1,13 @@
-"""Fig 4: W over the eta-mu plane for K_o on section1, with its W = 0 contour (one trajectory, vmap)."""
+"""Fig 4: W over the eta-mu plane for K_o on section1, with its W = 0 contour (one trajectory: the grid
+follows from its mechanical works A+, A- by eq (14), no new simulation)."""
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 import railsusp_jax as rs
-from railsusp_jax.controller import K_O_RHO, design_gain
-from railsusp_jax.energy import actuator_signals, energy_grid
-from railsusp_jax.reproduce import save_json
-from railsusp_jax.simulate import simulate
-from railsusp_jax.study import bundled_padded, valid, lqr_result, eta_at_zero_W, md_table, save_figure, write_csv
-from railsusp_jax.system import closed_loop_system
+from railsusp_jax.control import K_O_RHO
+from railsusp_jax.metrics import energy_grid, eta_at_zero_W, mechanical_works
+from railsusp_jax.studies import bundled_padded, lqr_result, md_table, save_figure, save_json, write_csv
 
 NAME = "fig4"
 TITLE = "Fig 4 - energy W over the eta-mu plane (section1, K_o)"
@@ -24,14 +21,13 @@ def run(out_dir, quick=False, progress=print):
     p = rs.VehicleParams()
     track = bundled_padded("section1")
     res = lqr_result(p, track, jnp.asarray(K_O_RHO))
-    U, zd = valid(res, actuator_signals(res)[0]), valid(res, actuator_signals(res)[1])
+    works = mechanical_works(res)  # over the valid samples of the padded run
     n = 26 if quick else 91
     etas = jnp.linspace(0.05, 0.50, n)
     mus = jnp.linspace(0.0, 0.50, n)
-    progress(f"{n} x {n} grid from one trajectory (vmap)")
-    G = np.asarray(jax.jit(energy_grid)(U, zd, res.dt, etas, mus))
-    from railsusp_jax.energy import mechanical_works
-    Ap, Am = mechanical_works(U, zd, res.dt)
+    progress(f"{n} x {n} grid from one trajectory (its works A+, A-)")
+    G = np.asarray(energy_grid(works, etas, mus))
+    Ap, Am = works.plus, works.minus
     eta0_mu0 = float(eta_at_zero_W(Ap, Am, 0.0))
     # largest mu for which some eta >= 5 % still gives W <= 0
     mu_lim = float((Am * (1 - 0.05) - Ap * (1 + 0.05)) / (Am * (1 - 0.05)))

@@ -5,14 +5,10 @@ import jax.numpy as jnp
 import numpy as np
 
 import railsusp_jax as rs
-from railsusp_jax.actuator import ActuatorParams
-from railsusp_jax.controller import K_O_RHO, design_gain_jit
-from railsusp_jax.electromech import c_eq_at_zero_energy, closed_loop_eigs, electrical_energy, em_study_jit, eq17_energy
-from railsusp_jax.energy import actuator_signals
-from railsusp_jax.reproduce import save_json
-from railsusp_jax.simulate import simulate
-from railsusp_jax.study import bundled_padded, valid, lqr_result, md_table, save_figure, write_csv
-from railsusp_jax.system import closed_loop_system
+from railsusp_jax.control import K_O_RHO, OutputWeights, close_loop, lqr_design
+from railsusp_jax.metrics import c_eq_at_zero_energy, electrical_from_works, eq17_energy
+from railsusp_jax.model import ActuatorParams
+from railsusp_jax.studies import bundled_padded, em_study, lqr_result, md_table, save_figure, save_json, write_csv
 
 NAME = "fig6"
 TITLE = "Fig 6 - energy against c_eq (eq 17, K_o, mu = 0) and the self-powering threshold"
@@ -20,8 +16,26 @@ PAPER_THRESHOLD = 7.65e4
 
 
 @jax.jit
-def _eq17_curve(cs, U, zd, dt, mask):
-    return jax.vmap(lambda c: eq17_energy(U, zd, dt, c, 0.0, mask=mask)["W"])(cs)
+def _eq17_curve(cs, sim):
+    return jax.vmap(lambda c: eq17_energy(sim, c, 0.0).W)(cs)
+
+
+_design = jax.jit(lqr_design)
+_em_A = jax.jit(lambda p, sol, act: close_loop(p, sol, act).A)
+
+
+def _max_real_eig(p, sol, act):
+    """Largest real part of the 46-state electromechanical loop's eigenvalues (host side)."""
+    return float(np.max(np.linalg.eigvals(np.asarray(_em_A(p, sol, act))).real))
+
+
+def _unstable_note(data) -> str:
+    bad = [c for d in data.values() for c, w, _ in d["full_model"] if w is None]
+    if not bad:
+        return ""
+    return ("Not drawn: the loop with Table VI's PI gains is unstable at c_eq = "
+            + ", ".join(f"{c:.3g}" for c in bad) + " N s/m (a larger screw pitch n lowers c_eq below the "
+            "stability edge). ")
 
 
 def run(out_dir, quick=False, progress=print):
@@ -30,7 +44,7 @@ def run(out_dir, quick=False, progress=print):
     import matplotlib.pyplot as plt
 
     p = rs.VehicleParams()
-    K = design_gain_jit(p, jnp.asarray(K_O_RHO))
+    sol = _design(p, OutputWeights.of(K_O_RHO))
     c_grid = np.geomspace(2e4, 3e5, 15 if quick else 60)
     fig, ax = plt.subplots(figsize=(7, 4.8))
     data, rows = {}, []
@@ -39,27 +53,24 @@ def run(out_dir, quick=False, progress=print):
         progress(name)
         t = bundled_padded(name)
         res = lqr_result(p, t, jnp.asarray(K_O_RHO))
-        U, zd = actuator_signals(res)
-        Wc = np.asarray(_eq17_curve(jnp.asarray(c_grid), U, zd, res.dt, res.mask))
-        c0 = c_eq_at_zero_energy(U, zd, res.dt, mu=0.0, mask=res.mask)
+        Wc = np.asarray(_eq17_curve(jnp.asarray(c_grid), res))
+        c0 = c_eq_at_zero_energy(res, mu=0.0)
         ax.semilogx(c_grid, Wc, color=color, label=f"{name}: eq (17), W = 0 at {c0:.3g}")
         ax.axvline(c0, color=color, ls=":")
-        # full electromechanical model at a few c_eq: vary r_arm, or the screw pitch n where a
-        # lower r_arm destabilises the PI force loop (Table VI sits at that edge: see notes)
+        # full electromechanical model at a few c_eq, set through the screw pitch n = k_t / sqrt(c_eq r_arm)
+        # (motor k_t, k_e, r_arm as Table VI; ActuatorParams.with_c_eq)
         full = []
         if name == "section1" and not quick:
             for c in (np.geomspace(4e4, 2e5, 3) if quick else np.geomspace(3e4, 2.5e5, 6)):
-                for how, act in (("r_arm", base.replace(winding_resistance=float(base.winding_resistance * base.c_eq / c))),
-                                 ("n", base.replace(screw_pitch=float(base.screw_pitch * np.sqrt(base.c_eq / c))))):
-                    if np.max(closed_loop_eigs(p, act, K).real) < 0:
-                        s = em_study_jit(p, act, t, jnp.asarray(K_O_RHO), substeps=4)
-                        full.append((float(c), float(electrical_energy(s["P_plus"], s["P_minus"], 0.0)["W"]), how))
-                        break
+                act = base.with_c_eq(float(c))
+                if _max_real_eig(p, sol, act) < 0:
+                    s = em_study(p, act, t, jnp.asarray(K_O_RHO), substeps=4)
+                    full.append((float(c), float(electrical_from_works(s["P_plus"], s["P_minus"], 0.0).W), "n"))
                 else:
-                    full.append((float(c), None, "unstable with r_arm or n varied"))
+                    full.append((float(c), None, "unstable with n varied"))
             pts = [(c, w) for c, w, _ in full if w is not None]
             if pts:
-                ax.plot(*zip(*pts), "k^", label="section1: full actuator model (r_arm or n varied)")
+                ax.plot(*zip(*pts), "k^", label="section1: full actuator model (c_eq set through n)")
         data[name] = {"c_eq": c_grid.tolist(), "W_eq17_J": Wc.tolist(), "c_eq_at_W0": c0, "full_model": full}
         rows.append([name, f"{c0:.4g}", f"{PAPER_THRESHOLD:.3g}" if name == "section1" else "-"])
         write_csv(out_dir / f"fig6_{name}.csv", ["c_eq_Ns_per_m", "W_J"], [[float(a), float(b)] for a, b in
@@ -74,6 +85,9 @@ def run(out_dir, quick=False, progress=print):
     plt.close(fig)
     save_json(out_dir / "fig6.json", data)
     md = ("c_eq at which the eq (17) energy is zero (Newton on jax.grad of W(c_eq)); larger c_eq harvests more. "
-          + ("" if quick else "Triangles: the full DC-motor/ball-screw model on section1. ") + "\n\n"
+          + ("The full DC-motor/ball-screw check (c_eq set through the screw pitch n) runs in full mode only. "
+             if quick else
+             "Triangles: the full DC-motor/ball-screw model on section1, with c_eq set through the screw pitch "
+             "n = k_t / sqrt(c_eq r_arm) (k_t, r_arm of Table VI). " + _unstable_note(data)) + "\n\n"
           + md_table(["track", "c_eq at W = 0 (N s/m)", "paper threshold"], rows) + "\n\n![fig6](fig6/fig6.png)")
     return {"markdown": md, "data": data, "summary": {"c_eq_at_W0": {k: v["c_eq_at_W0"] for k, v in data.items()}}}

@@ -4,14 +4,11 @@ import jax.numpy as jnp
 import numpy as np
 
 import railsusp_jax as rs
-from railsusp_jax.actuator import ActuatorParams, electromechanical_system
-from railsusp_jax.controller import K_O_RHO, design_gain_jit
-from railsusp_jax.electromech import RAD_S_TO_RPM, em_result, electrical_energy_history, equivalent_eta, _summary
-from railsusp_jax.energy import actuator_signals, energy_history, mechanical_works
-from railsusp_jax.reproduce import save_json
-from railsusp_jax.simulate import simulate
-from railsusp_jax.study import bundled_padded, valid, lqr_result, md_table, save_figure, write_csv
-from railsusp_jax.system import closed_loop_system
+from railsusp_jax.control import K_O_RHO
+from railsusp_jax.metrics import (RAD_S_TO_RPM, actuator_duty, actuator_signals, electrical_energy_history,
+                                  energy_history, equivalent_eta, mechanical_works)
+from railsusp_jax.model import ActuatorParams
+from railsusp_jax.studies import bundled_padded, em_result, lqr_result, md_table, save_figure, save_json, write_csv
 
 NAME = "fig7"
 TITLE = "Fig 7 and Section IV sizing - full actuator model against the eta estimate (K_o, mu = 0)"
@@ -26,37 +23,36 @@ def run(out_dir, quick=False, progress=print):
 
     p = rs.VehicleParams()
     act = ActuatorParams()
-    K = design_gain_jit(p, jnp.asarray(K_O_RHO))
     fig, axes = plt.subplots(1, 3, figsize=(16, 4.3))
     data, rows, size_rows = {}, [], []
     for ax, name in zip(axes, PAPER_ETA):
         progress(name)
         t = bundled_padded(name)
         res = em_result(p, act, t, jnp.asarray(K_O_RHO), substeps=4)
-        s = _summary(res, act)
-        We_t = electrical_energy_history(res, 0.0)
-        U, zd = (valid(res, a) for a in actuator_signals(res))
-        Ap, Am = mechanical_works(U, zd, res.dt)
+        duty = actuator_duty(res, act)
+        We_t = res.valid(np.asarray(electrical_energy_history(res, 0.0)))
+        w = mechanical_works(res)
         W_el = float(We_t[-1])
-        eta_eq = float(equivalent_eta(W_el, Ap, Am, 0.0))
-        h = energy_history(U, zd, res.dt, eta_eq, 0.0)
-        h35 = energy_history(U, zd, res.dt, 0.35, 0.0)
-        tt = valid(res, np.asarray(res.t))
+        eta_eq = float(equivalent_eta(W_el, w.plus, w.minus, 0.0))
+        h = res.valid(np.asarray(energy_history(res, eta_eq, 0.0)))
+        h35 = res.valid(np.asarray(energy_history(res, 0.35, 0.0)))
+        tt = res.valid(np.asarray(res.t))
         ax.plot(tt, We_t, "k-", label="full model: integral of v_a i_a")
-        ax.plot(tt, np.asarray(h["W"]), "r--", label=f"eq (14), equivalent eta = {100 * eta_eq:.1f} %")
-        ax.plot(tt, np.asarray(h35["W"]), "b:", label="eq (14), eta = 35 %")
+        ax.plot(tt, h, "r--", label=f"eq (14), equivalent eta = {100 * eta_eq:.1f} %")
+        ax.plot(tt, h35, "b:", label="eq (14), eta = 35 %")
         ax.set_xlabel("time (s)")
         ax.set_ylabel("energy W (J)")
         ax.set_title(f"{name} (synthetic stand-in)")
         ax.legend(fontsize=7)
         # sizing from the ideal-actuator run of Section III (as the paper does)
         ri = lqr_result(p, t, jnp.asarray(K_O_RHO))
-        Ui, zdi = (valid(ri, a) for a in actuator_signals(ri))
+        Ui, zdi = (ri.valid(a) for a in actuator_signals(ri))
         n_lim = float(jnp.max(jnp.abs(zdi))) / (3000.0 / RAD_S_TO_RPM)
         size = {"screw_pitch_3000rpm": n_lim, "rated_torque_Nm": n_lim * float(jnp.sqrt(jnp.mean(Ui**2))),
                 "max_torque_Nm": n_lim * float(jnp.max(jnp.abs(Ui))),
-                "full_model_rms_torque_Nm": float(s["rms_torque"]), "full_model_peak_torque_Nm": float(s["peak_torque"]),
-                "full_model_peak_speed_rpm": float(s["peak_motor_speed"]) * RAD_S_TO_RPM}
+                "full_model_rms_torque_Nm": float(duty.rms_torque),
+                "full_model_peak_torque_Nm": float(duty.peak_torque),
+                "full_model_peak_speed_rpm": float(duty.peak_motor_speed) * RAD_S_TO_RPM}
         data[name] = {"W_elec_J": W_el, "eta_equivalent": eta_eq, "paper_eta": PAPER_ETA[name], "sizing": size}
         rows.append([name, f"{W_el:.2f}", f"{100 * eta_eq:.1f}", f"{100 * PAPER_ETA[name]:.1f}",
                      f"{eta_eq / PAPER_ETA[name]:.3f}"])
@@ -64,7 +60,7 @@ def run(out_dir, quick=False, progress=print):
                           f"{size['full_model_peak_speed_rpm']:.0f}"])
         k = max(1, len(tt) // 4000)
         write_csv(out_dir / f"fig7_{name}.csv", ["t_s", "W_full_J", "W_eq14_eta_eq_J"],
-                  [[float(a), float(b), float(c)] for a, b, c in zip(tt[::k], We_t[::k], np.asarray(h["W"])[::k])])
+                  [[float(a), float(b), float(c)] for a, b, c in zip(tt[::k], We_t[::k], h[::k])])
     fig.suptitle("Fig 7 reproduction: energy of the full DC-motor/ball-screw model vs the eq (14) eta estimate")
     save_figure(fig, out_dir / "fig7.png")
     plt.close(fig)

@@ -10,21 +10,34 @@
    (on the first 400 m of section1), checked at two points against SLSQP.
 """
 
+import dataclasses
+
 import jax.numpy as jnp
 import numpy as np
 
 import railsusp_jax as rs
-from railsusp_jax.auglag import design_map, problem_solver
-from railsusp_jax.codesign import run as codesign_run
-from railsusp_jax.design import DesignSpace
-from railsusp_jax.optimize import OptimizationError, pareto_front, solve
-from railsusp_jax.problem import Problem
-from railsusp_jax.reproduce import save_json
-from railsusp_jax.study import md_table, passive_study, save_figure, write_csv
-from railsusp_jax.track import BUNDLED, make_track
+from railsusp_jax.design import (CoDesignProblem, DesignSpace, OptimizationError, design_map, pareto_front,
+                                 problem_solver, solve)
+from railsusp_jax.studies import md_table, passive_study, run_codesign, save_figure, save_json, write_csv
+from railsusp_jax.track import BUNDLED
 
 NAME = "optimised"
 TITLE = "Optimised vs paper - co-design at zero net energy (beyond the paper)"
+
+
+def _cell_edges(v, half_width=5.0):
+    """Cell edges around grid values v (as pcolormesh's "nearest"); a single value gets +-half_width
+    ("nearest" gives it zero width: the quick-mode map with one mu was drawn empty)."""
+    v = np.asarray(v, dtype=float)
+    if v.size == 1:
+        return np.array([v[0] - half_width, v[0] + half_width])
+    mid = 0.5 * (v[1:] + v[:-1])
+    return np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])
+
+
+def _head(track, metres, name):
+    """The first ``metres`` of a track, renamed (provenance kept)."""
+    return dataclasses.replace(track.crop(end_m=float(track.distance[0]) + metres), name=name)
 
 
 def run(out_dir, quick=False, progress=print):
@@ -42,7 +55,7 @@ def run(out_dir, quick=False, progress=print):
     for n in (BUNDLED[:1] if quick else BUNDLED):
         progress(f"ideal actuator, eta 35 %, mu 0: optimising on {n}")
         others = [tracks[m] for m in BUNDLED if m != n] if n == "section1" else []
-        r = codesign_run([tracks[n]], p, eta=0.35, mu=0.0, vary="rho", validate=others, out=out_dir / f"ideal_{n}",
+        r = run_codesign([tracks[n]], p, eta=0.35, mu=0.0, vary="rho", validate=others, out=out_dir / f"ideal_{n}",
                          exact_check=True)
         per[n] = r
         t = r["per_track"][n]
@@ -64,15 +77,14 @@ def run(out_dir, quick=False, progress=print):
 
     # SLSQP vs augmented Lagrangian on the full section1 (quick: its first 400 m)
     space = DesignSpace.create(("rho1", "rho2", "rho3", "rho4"))
-    prob1 = Problem(p, space, (tracks["section1"],))
+    prob1 = CoDesignProblem((tracks["section1"],), p, space)
     x_s = np.asarray(per["section1"]["x"])
     s_al = per["section1"]["objective"]
     lam_s = per["section1"]["constraints"]["W[section1]"]["multiplier"]
     if quick:
-        s1q = tracks["section1"]
-        probq = Problem(p, space, (make_track(s1q.distance[:1601], s1q.lateral[:1601], name="section1-400m"),))
+        probq = CoDesignProblem((_head(tracks["section1"], 400.0, "section1-400m"),), p, space)
         rq = solve(probq, 0.35, 0.0)
-        prob_al, x_s_al, s_al, lam_s = probq, rq["x"], rq["objective"], rq["solver_multipliers"][0]
+        prob_al, x_s_al, s_al, lam_s = probq, rq.x, rq.objective, rq.solver_multipliers[0]
     else:
         prob_al, x_s_al = prob1, x_s
     progress("augmented Lagrangian (optax L-BFGS, jit) on " + prob_al.track_names[0])
@@ -103,9 +115,10 @@ def run(out_dir, quick=False, progress=print):
     budgets = [-5.0, 0.0, 20.0] if quick else [-10.0, -5.0, 0.0, 5.0, 10.0, 20.0, 40.0]
     progress(f"Pareto front: {len(budgets)} energy budgets")
     front = pareto_front(prob1, budgets, 0.35, 0.0, x0=x_s)
-    infeasible = [r["budget_J"] for r in front if r.get("infeasible")]
-    fr = [[b, r["objective"], 10.0 * r["c"][0] + b, r["solver_multipliers"][0]] for b, r in zip(budgets, front)
-          if not r.get("infeasible")]
+    # pareto_front: an OptimizeResult per budget, or {"budget_J", "infeasible", "message"} where none is feasible
+    infeasible = [r["budget_J"] for r in front if isinstance(r, dict)]
+    fr = [[b, r.objective, 10.0 * r.c[0] + b, r.solver_multipliers[0]] for b, r in zip(budgets, front)
+          if not isinstance(r, dict)]
     write_csv(out_dir / "pareto.csv", ["budget_J", "yca_mm_s2", "W_J", "energy_multiplier"], fr)
     data["pareto"] = fr
     yko = per["section1"]["paper_design"]["objective"]
@@ -129,15 +142,14 @@ def run(out_dir, quick=False, progress=print):
 
     # 4: electromechanical, mu = 15 %, all three tracks at once
     if quick:  # 200 m of each track, three design variables (the unit test's problem)
-        em_tracks = [make_track(t.distance[:801], t.lateral[:801], name=f"{t.name}-200m",
-                                provenance=dict(t.provenance)) for t in tracks.values()]
+        em_tracks = [_head(t, 200.0, f"{t.name}-200m") for t in tracks.values()]
         em_vary, em_iter = "rho4,k_t,n", 60
     else:  # the full tracks; SLSQP needed 130 iterations (~6.5 min on 2 cores) to converge here
         em_tracks = list(tracks.values())
         em_vary, em_iter = "rho13,rho4,k_t,n,r_arm", 160
     progress(f"electromechanical, mu 15 %: one design for {len(em_tracks)} tracks (46-state loop)")
     try:
-        em = codesign_run(em_tracks, p, actuator_model="electromechanical", eta=0.35, mu=0.15, vary=em_vary,
+        em = run_codesign(em_tracks, p, actuator_model="electromechanical", eta=0.35, mu=0.15, vary=em_vary,
                           maxiter=em_iter, validate=[], out=out_dir / "electromechanical", exact_check=False)
         erows = []
         for n, t in em["per_track"].items():
@@ -145,7 +157,7 @@ def run(out_dir, quick=False, progress=print):
             erows.append([n, t["passive_ride"]["yca"], pp["ride"]["yca"], pp["W_J"], pp["peak_motor_speed_rpm"],
                           t["ride"]["yca"], t["W_J"], t["peak_motor_speed_rpm"], t["improvement_over_passive_pct"]["yca"]])
         md.append(f"\n**Electromechanical actuator, mu = 15 %, one design for all three tracks** (free: {em_vary}; "
-                  "k_e = k_t; K_p, K_i as Table VI; limits 3000 rpm, 3.58 N m peak, 0.93 N m RMS, least "
+                  "k_e = k_t; PI gains pi_kp, pi_ki as Table VI; limits 3000 rpm, 3.58 N m peak, 0.93 N m RMS, least "
                   "damping ratio 0.003):\n")
         md.append(md_table(["track", "passive y_ca", "paper y_ca", "paper W_elec (J)", "paper peak rpm", "optimum y_ca",
                             "optimum W_elec (J)", "optimum peak rpm", "optimum vs passive (%)"], erows))
@@ -171,8 +183,8 @@ def run(out_dir, quick=False, progress=print):
 
     # 5: design map on the first 400 m of section1 (one compiled solve over the grid)
     s1 = tracks["section1"]
-    t1k = make_track(s1.distance[:1601], s1.lateral[:1601], name="section1-400m", provenance=dict(s1.provenance))
-    dprob = Problem(p, DesignSpace.create(("rho13", "rho2", "rho4")), (t1k,))
+    t1k = _head(s1, 400.0, "section1-400m")
+    dprob = CoDesignProblem((t1k,), p, DesignSpace.create(("rho13", "rho2", "rho4")))
     etas = [0.2, 0.4] if quick else [0.15, 0.30, 0.45]
     mus = [0.1] if quick else [0.0, 0.15, 0.30]
     progress(f"design map: {len(etas)} x {len(mus)} (eta, mu) optimisations in one compiled solve (lax.map on CPU)")
@@ -180,14 +192,15 @@ def run(out_dir, quick=False, progress=print):
     checks = []
     for (i, j) in ((0, 0), (len(etas) - 1, len(mus) - 1)):
         r = solve(dprob, etas[i], mus[j])
-        checks.append([etas[i], mus[j], float(dm["objective"][i, j]), r["objective"],
-                       float(np.max(np.abs(dm["x"][i, j] - r["x"])))])
+        checks.append([etas[i], mus[j], float(dm["objective"][i, j]), r.objective,
+                       float(np.max(np.abs(dm["x"][i, j] - r.x)))])
     write_csv(out_dir / "design_map.csv", ["eta", "mu", "yca_mm_s2", "rho13", "rho4", "max_violation"],
               [[e, m, float(dm["objective"][i, j]), float(dm["design"]["rho13"][i, j]), float(dm["design"]["rho4"][i, j]),
                 float(dm["max_violation"][i, j])] for i, e in enumerate(etas) for j, m in enumerate(mus)])
     pas1k = float(passive_study(p, t1k)["yca"]) * 1e3
     fig, ax = plt.subplots(figsize=(6.5, 5))
-    im = ax.pcolormesh(100 * np.asarray(mus), 100 * np.asarray(etas), dm["objective"], shading="nearest", cmap="viridis")
+    im = ax.pcolormesh(_cell_edges(100 * np.asarray(mus)), _cell_edges(100 * np.asarray(etas)), dm["objective"],
+                       shading="flat", cmap="viridis")
     fig.colorbar(im, label="best y_ca at W <= 0 (mm/s$^2$)")
     for i, e in enumerate(etas):
         for j, m in enumerate(mus):

@@ -5,13 +5,11 @@ import jax.numpy as jnp
 import numpy as np
 
 import railsusp_jax as rs
-from railsusp_jax.controller import K_O_RHO
-from railsusp_jax.electromech import electrical_energy_history, em_result
-from railsusp_jax.energy import actuator_signals, energy_history
-from railsusp_jax.reproduce import save_json
-from railsusp_jax.ride import ride_indices
-from railsusp_jax.study import bundled_padded, lqr_result, valid, md_table, passive_result, save_figure, write_csv
-from railsusp_jax.switching import SwitchingSettings, simulate_switching, switch_times, switching_system
+from railsusp_jax.control import K_O_RHO, SwitchingSettings, switching_system
+from railsusp_jax.metrics import electrical_energy_history, energy_history, ride_indices, switch_times
+from railsusp_jax.simulate import DiffraxSimulator, simulate
+from railsusp_jax.studies import (bundled_padded, em_result, lqr_result, md_table, passive_result, save_figure,
+                                  save_json, write_csv)
 
 NAME = "section6"
 TITLE = "Section VI - gain switching: Table III, Table IV, Fig 8, Fig 9 (mu = 15 %, E_ini = E_th = -50 J)"
@@ -25,19 +23,19 @@ MU = 0.15
 
 
 @eqx.filter_jit
-def _switching(sysm, track, p):
-    return simulate_switching(sysm, track, p)
+def _switching(sysm, track):
+    """Scenario A: the eq (18) loop on diffrax (Tsit5, rtol 1e-8, atol 1e-10), from W = E_ini."""
+    return simulate(sysm, track, simulator=DiffraxSimulator(rtol=1e-8, atol=1e-10))
 
 
 def _storage_B(p, track, em, settings):
     """Scenario B storage: E_ini + the exact running energy of the K_o loop."""
     if em:
-        res = em_result(p, rs.actuator.ActuatorParams(), track, jnp.asarray(K_O_RHO), substeps=4)
-        W = electrical_energy_history(res, MU)
+        res = em_result(p, rs.ActuatorParams(), track, jnp.asarray(K_O_RHO), substeps=4)
+        W = res.valid(np.asarray(electrical_energy_history(res, MU)))
     else:
         res = lqr_result(p, track, jnp.asarray(K_O_RHO))
-        U, zd = actuator_signals(res)
-        W = valid(res, np.asarray(energy_history(U, zd, res.dt, settings.eta, MU)["W"]))
+        W = res.valid(np.asarray(energy_history(res, settings.eta, MU)))
     return res, settings.E_ini + W
 
 
@@ -61,7 +59,7 @@ def run(out_dir, quick=False, progress=print):
     for name in names:
         progress(f"{name}: scenario A (switching, {label})")
         t = rs.bundled_track(name)
-        A = _switching(switching_system(p, settings=settings, electromechanical=em), t, p)
+        A = _switching(switching_system(p, settings=settings, electromechanical=em), t)
         progress(f"{name}: scenarios B, C")
         tp = bundled_padded(name)  # B and C share the compiled programs of Table I
         B, WB = _storage_B(p, tp, em, settings)
@@ -84,9 +82,9 @@ def run(out_dir, quick=False, progress=print):
         t4_rows.append(row + [d["final_storage_A_J"], pp[6], d["max_storage_A_J"] + 50.0])
         if name == "section1":
             series = {"t": tt, "WA": WA, "WB": WB, "lam": np.asarray(A["lambda_s"]),
-                      "ts": [tt, valid(B, np.asarray(B.t)), valid(C, np.asarray(C.t))],
-                      "yc": [valid(r, np.asarray(r["yc_dd"])) for r in (A, B, C)],
-                      "psic": [valid(r, np.asarray(r["psic_dd"])) for r in (A, B, C)]}
+                      "ts": [tt, B.valid(np.asarray(B.t)), C.valid(np.asarray(C.t))],
+                      "yc": [r.valid(np.asarray(r["yc_dd"])) for r in (A, B, C)],
+                      "psic": [r.valid(np.asarray(r["psic_dd"])) for r in (A, B, C)]}
     # Table III (section1)
     s1 = data["section1"]
     t3_rows = []

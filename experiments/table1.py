@@ -1,13 +1,11 @@
 """Table I: ride indices of the passive and the LQR-active vehicle (K_o) and W (eta 35 %, mu 0)."""
 
-import json
-
 import jax.numpy as jnp
 
 import railsusp_jax as rs
-from railsusp_jax.controller import K_O_RHO
-from railsusp_jax.reproduce import save_json
-from railsusp_jax.study import bundled_padded, valid, energies, lqr_study, md_table, passive_study, write_csv
+from railsusp_jax.control import K_O_RHO
+from railsusp_jax.metrics import eq14_from_works
+from railsusp_jax.studies import bundled_padded, lqr_study, md_table, passive_study, save_json, write_csv
 
 NAME = "table1"
 TITLE = "Table I - ride quality and energy, passive vs active (K_o, eta = 35 %, mu = 0)"
@@ -27,7 +25,7 @@ def run(out_dir, quick=False, progress=print):
         t = bundled_padded(name)
         pas = passive_study(p, t)
         act = lqr_study(p, t, jnp.asarray(K_O_RHO))
-        _, _, W = energies(act["A_plus"], act["A_minus"], 0.35, 0.0)
+        W = eq14_from_works(act["A_plus"], act["A_minus"], 0.35, 0.0).W
         ours = {
             "passive": {k: float(pas[k]) * 1e3 for k in ("yca", "psic", "thetac")},
             "active": {k: float(act[k]) * 1e3 for k in ("yca", "psic", "thetac")},
@@ -47,7 +45,8 @@ def run(out_dir, quick=False, progress=print):
               "paper_W_J"]
     write_csv(out_dir / "table1.csv", header, rows)
     save_json(out_dir / "table1.json", data)
-    md = ("Ride RMS in mm/s^2 (y_ca) and mrad/s^2 (psi_c, theta_c, accelerations: ERRATA 5); ours beside the "
-          "paper's. The reproducible quantity is the active/passive ratio.\n\n" + md_table(header, rows))
+    md = ("Ride RMS in mm/s^2 (y_ca) and mrad/s^2 (psi_c, theta_c; accelerations: the paper's Table I header "
+          "says rad/s, see docs/conventions.md); ours beside the paper's. The reproducible quantity is the "
+          "active/passive ratio.\n\n" + md_table(header, rows))
     ratios = {n: data[n]["active"]["yca"] / data[n]["passive"]["yca"] for n in data}
     return {"markdown": md, "data": data, "summary": {"yca_ratio": ratios}}

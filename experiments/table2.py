@@ -3,9 +3,9 @@
 import jax.numpy as jnp
 
 import railsusp_jax as rs
-from railsusp_jax.controller import K_O_RHO
-from railsusp_jax.reproduce import save_json
-from railsusp_jax.study import bundled_padded, valid, energies, eta_at_zero_W, lqr_study, md_table, write_csv
+from railsusp_jax.control import K_O_RHO
+from railsusp_jax.metrics import eq14_from_works, eta_at_zero_W
+from railsusp_jax.studies import bundled_padded, lqr_study, md_table, save_json, write_csv
 
 NAME = "table2"
 TITLE = "Table II - energy W (J) against eta at mu = 10 %, and the eta at which W = 0"
@@ -32,7 +32,7 @@ def run(out_dir, quick=False, progress=print):
     for name in PAPER:
         progress(name)
         r = lqr_study(p, bundled_padded(name), jnp.asarray(K_O_RHO))
-        Ws = [float(energies(r["A_plus"], r["A_minus"], e, MU)[2]) for e in ETAS]
+        Ws = [float(eq14_from_works(r["A_plus"], r["A_minus"], e, MU).W) for e in ETAS]
         eta0 = float(eta_at_zero_W(r["A_plus"], r["A_minus"], MU))
         peta0 = _paper_eta0(PAPER[name])
         data[name] = {"W_J": dict(zip([f"eta_{e}" for e in ETAS], Ws)), "eta_at_W0": eta0, "paper_eta_at_W0": peta0,

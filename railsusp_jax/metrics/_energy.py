@@ -132,14 +132,15 @@ def eq17_energy(sim: Simulation, c_eq, mu=0.0, smooth_width=None) -> EnergyFlows
 
 
 def energy_history(sim: Simulation, eta, mu) -> jnp.ndarray:
-    """Running eq (14) W(t) (J), shape (N+1,), trapezoidal, per-actuator parts."""
+    """Running eq (14) W(t) (J), shape (N+1,), trapezoidal, per-actuator parts (on a padded track
+    the samples past the end repeat the final value: ``sim.valid(...)`` keeps the real ones)."""
     U, zd = actuator_signals(sim)
     pos, neg = eq14_power_parts(U * zd, eta, mu)
     return cumulative_trapezoid((pos + neg).sum(axis=1), sim.dt)
 
 
 def electrical_energy_history(sim: Simulation, mu) -> jnp.ndarray:
-    """Running electrical W_elec(t) (J), regeneration scaled by (1 - mu)."""
+    """Running electrical W_elec(t) (J), regeneration scaled by (1 - mu) (``sim.valid(...)`` as above)."""
     v, i = electrical_signals(sim)
     pos, neg = electrical_power_parts(v * i, mu)
     return cumulative_trapezoid((pos + neg).sum(axis=1), sim.dt)

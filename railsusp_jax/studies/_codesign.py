@@ -18,6 +18,7 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 
+from ..design._space import LEGACY_KEYS
 from ..design import METHODS, CoDesignProblem, DesignSpace, Limits, optimize, parse_bounds, parse_objective, parse_vary
 from ..metrics import RIDE_KEYS
 from ..model import VehicleParams
@@ -111,9 +112,10 @@ def write_outputs(out: Path, res: dict) -> None:
     save_json(out / "optimize.json", res)
     buf = io.StringIO()
     w = csv.writer(buf)
-    w.writerow(["iteration", "objective", "max_violation", *res["design"].keys()])
+    keys = [k for k in res["design"] if k not in LEGACY_KEYS.values()]  # no duplicate PI-gain columns
+    w.writerow(["iteration", "objective", "max_violation", *keys])
     for h in res["history"]:
-        w.writerow([h["iteration"], h["objective"], h["max_violation"], *[h["design"][k] for k in res["design"]]])
+        w.writerow([h["iteration"], h["objective"], h["max_violation"], *[h["design"][k] for k in keys]])
     atomic_write_text(out / "history.csv", buf.getvalue())
     plot_convergence(res, out / "convergence.png")
 
