@@ -7,12 +7,12 @@ from ._optimize import METHODS, optimize, pareto_front
 from ._problem import ACTUATOR_MODELS, ENERGY_SCALE_J, CoDesignProblem, Limits, Problem, parse_objective
 from ._scipy_driver import (OptimizationError, OptimizeResult, constraints_json, finish, fitted_multipliers,
                             kkt_residual, load_checkpoint, signature, solve)
-from ._space import ALIASES, DEFAULT_BOUNDS, KNOWN, UNITS, DesignSpace, parse_bounds, parse_vary
+from ._space import ALIASES, DEFAULT_BOUNDS, KNOWN, LEGACY_KEYS, UNITS, DesignSpace, parse_bounds, parse_vary
 
 __all__ = [
     "design_map", "problem_solver", "solve_al", "solve_al_stepwise", "METHODS", "optimize", "pareto_front",
     "ACTUATOR_MODELS", "ENERGY_SCALE_J", "CoDesignProblem", "Limits", "Problem", "parse_objective",
     "OptimizationError", "OptimizeResult", "constraints_json", "finish", "fitted_multipliers", "kkt_residual",
     "load_checkpoint", "signature", "solve",
-    "ALIASES", "DEFAULT_BOUNDS", "KNOWN", "UNITS", "DesignSpace", "parse_bounds", "parse_vary",
+    "ALIASES", "DEFAULT_BOUNDS", "KNOWN", "LEGACY_KEYS", "UNITS", "DesignSpace", "parse_bounds", "parse_vary",
 ]

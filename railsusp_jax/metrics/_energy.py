@@ -133,7 +133,7 @@ def eq17_energy(sim: Simulation, c_eq, mu=0.0, smooth_width=None) -> EnergyFlows
 
 def energy_history(sim: Simulation, eta, mu) -> jnp.ndarray:
     """Running eq (14) W(t) (J), shape (N+1,), trapezoidal, per-actuator parts (on a padded track
-    the samples past the end repeat the final value: ``sim.valid(...)`` keeps the real ones)."""
+    the samples past its end are not part of the run: ``sim.valid(...)`` keeps the real ones)."""
     U, zd = actuator_signals(sim)
     pos, neg = eq14_power_parts(U * zd, eta, mu)
     return cumulative_trapezoid((pos + neg).sum(axis=1), sim.dt)

@@ -18,8 +18,7 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 
-from ..design._space import LEGACY_KEYS
-from ..design import METHODS, CoDesignProblem, DesignSpace, Limits, optimize, parse_bounds, parse_objective, parse_vary
+from ..design import LEGACY_KEYS, METHODS, CoDesignProblem, DesignSpace, Limits, optimize, parse_bounds, parse_objective, parse_vary
 from ..metrics import RIDE_KEYS
 from ..model import VehicleParams
 from ..track import BUNDLED
