@@ -1,3 +1,6 @@
+"""Shared fixtures. Helpers shared by tests live in tests/_helpers.py (``from tests._helpers import ...``):
+tests/ is a package, so test files of the same name in different folders do not clash."""
+
 import jax
 import pytest
 
@@ -23,15 +26,3 @@ def short_track(section1):
     n = 1601
     return make_track(section1.distance[:n], section1.lateral[:n], name="section1-400m",
                       provenance=dict(section1.provenance))
-
-
-def central_difference(f, x, k, rel_step=1e-4):
-    """d f / d x_k by a central difference with a relative step (f: array -> scalar)."""
-    import jax.numpy as jnp
-    import numpy as np
-    x = np.asarray(x, dtype=float)
-    h = rel_step * abs(x[k])
-    xp, xm = x.copy(), x.copy()
-    xp[k] += h
-    xm[k] -= h
-    return float((f(jnp.asarray(xp)) - f(jnp.asarray(xm))) / (2 * h))

@@ -10,9 +10,11 @@ E the closed-loop eigenvalues. (The paper's eq (13) prints ``u = Kx`` with MATLA
 which is MATLAB's ``u = -Kx`` gain: with ``u = +Kx`` the loop is unstable.) ``lqr_gain`` returns K alone and is the form to use under jit/grad/vmap.
 
 Forward solve (no host callback; runs and shards on any device): the matrix sign
-function of the Hamiltonian with determinant scaling, then Newton refinement
-steps on the Riccati residual (each one Sylvester solve with the closed-loop
-matrix), which bring the relative residual to ~1e-13.
+function of the Hamiltonian with determinant scaling (one LU per iteration gives both
+the inverse and the determinant; 10 iterations on the vehicle, relative residual
+~2e-13), then one Newton refinement step on the Riccati residual (one Lyapunov solve
+with the closed-loop matrix), which brings it to ~6e-16 (a second step changes
+nothing measurable).
 
 Derivative (``jax.custom_vjp``, implicit differentiation): with A_cl = A - BK
 and cotangent Xbar, solve the adjoint Lyapunov equation
@@ -55,10 +57,13 @@ def _sign_function(H, max_iter: int = 100, tol: float = 1e-13):
         k, Z, err = state
         return (k < max_iter) & (err > tol)
 
+    I = jnp.eye(n2, dtype=H.dtype)
+
     def body(state):
         k, Z, _ = state
-        Zi = jnp.linalg.inv(Z)
-        _, logdet = jnp.linalg.slogdet(Z)
+        lu, piv = jax.scipy.linalg.lu_factor(Z)
+        Zi = jax.scipy.linalg.lu_solve((lu, piv), I)
+        logdet = jnp.sum(jnp.log(jnp.abs(jnp.diag(lu))))
         c = jnp.exp(logdet / n2)
         # determinant scaling only while far from convergence
         Zn = 0.5 * (Z / c + c * Zi)
@@ -66,10 +71,8 @@ def _sign_function(H, max_iter: int = 100, tol: float = 1e-13):
         return k + 1, Zn, err
 
     _, Z, _ = jax.lax.while_loop(cond, body, (0, H, jnp.inf))
-    # two unscaled Newton steps to polish
-    for _ in range(2):
-        Z = 0.5 * (Z + jnp.linalg.inv(Z))
-    return Z
+    # one unscaled Newton step to polish
+    return 0.5 * (Z + jnp.linalg.inv(Z))
 
 
 def _residual(A, B, Q, R, N, X):
@@ -77,7 +80,7 @@ def _residual(A, B, Q, R, N, X):
     return A.T @ X + X @ A - XBN @ jnp.linalg.solve(R, XBN.T) + Q
 
 
-def _solve_forward(A, B, Q, R, N, refine: int = 3):
+def _solve_forward(A, B, Q, R, N, refine: int = 1):
     n = A.shape[0]
     Rinv_Nt = jnp.linalg.solve(R, N.T)
     A0 = A - B @ Rinv_Nt

@@ -1,24 +1,17 @@
-"""Eq (15) rows of the coupled 46-state system, c_eq, stability, validation."""
+"""Eq (15) rows of the coupled 46-state system and its stability (c_eq and parameter validation:
+tests/model/test_actuator_params.py)."""
 
 import jax.numpy as jnp
 import numpy as np
-import pytest
 
-import railsusp_jax as rs
-from railsusp_jax.actuator import NA, ActuatorParams, actuator_from_dict, electromechanical_system
-from railsusp_jax.controller import K_O_RHO, design_gain
-from railsusp_jax.params import load_config
-from railsusp_jax.vehicle import NQ, NX, build_model
-
-
-def test_c_eq_table_vi():
-    assert abs(ActuatorParams().c_eq - (0.297 / 7.96e-4) ** 2 / 1.8) <= 1e-12 * 7.7e4
+from railsusp_jax.control import K_O_RHO, NA, close_loop, design_gain
+from railsusp_jax.model import NQ, NX, ActuatorParams, build_model
 
 
 def test_rows_equal_eq15_and_coupling(params):
     a = ActuatorParams()
     K = design_gain(params, jnp.asarray(K_O_RHO))
-    sysm = electromechanical_system(params, a, K)
+    sysm = close_loop(params, K, a)
     A = np.asarray(sysm.A)
     rng = np.random.default_rng(0)
     X = rng.standard_normal(A.shape[0])
@@ -56,21 +49,14 @@ def test_rows_equal_eq15_and_coupling(params):
 
 def test_closed_loop_stable_with_actuator_modes(params):
     K = design_gain(params, jnp.asarray(K_O_RHO))
-    ev = np.linalg.eigvals(np.asarray(electromechanical_system(params, ActuatorParams(), K).A))
+    ev = np.linalg.eigvals(np.asarray(close_loop(params, K, ActuatorParams()).A))
     assert ev.size == 46 and np.max(ev.real) < 0
     f = np.abs(ev.imag) / (2 * np.pi)
     assert np.any((f > 200) & (f < 300))  # the lightly damped 200-300 Hz actuator modes
 
 
-def test_actuator_validation(tmp_path):
-    with pytest.raises(ValueError, match="screw_pitch"):
-        ActuatorParams().replace(screw_pitch=-1.0)
-    with pytest.raises(ValueError, match="unknown actuator"):
-        actuator_from_dict({"screw_pich": 1e-3})
-    f = tmp_path / "c.toml"
-    f.write_text("[vehicle]\nspeed = 45.0\n[actuator]\nscrew_pitch = 7.71e-4\npi_proportional_gain = 4.0\n")
-    cfg = load_config(f)
-    assert cfg["actuator"].screw_pitch == 7.71e-4 and cfg["vehicle"].speed == 45.0
-    f.write_text("[actuator]\ntorque_constant = -0.3\n")
-    with pytest.raises(ValueError, match=r"\[actuator\].*torque_constant"):
-        load_config(f)
+def test_high_pi_gain_destabilises_the_loop(params):
+    """K_P = 600 V/N: the linear 46-state loop is unstable (what the case runner refuses: tests/studies)."""
+    K = design_gain(params, jnp.asarray(K_O_RHO))
+    bad = ActuatorParams().replace(pi_proportional_gain=600.0)
+    assert np.max(np.linalg.eigvals(np.asarray(close_loop(params, K, bad).A)).real) >= 0

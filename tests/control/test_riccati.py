@@ -9,8 +9,8 @@ import pytest
 import scipy.linalg as sl
 from hypothesis import HealthCheck, given, settings
 
-from railsusp_jax.controller import K_O_RHO, K_P_RHO, lqr_weights
-from railsusp_jax.lqr import RiccatiError, care, check_riccati, lqr, riccati_diagnostics
+from railsusp_jax.control import (K_FRUGAL_RHO, K_O_RHO, RiccatiError, care, check_riccati, lqr, lqr_weights,
+                                  riccati_diagnostics)
 
 
 def scaled_oracle(solver, A, B, Q, R, N):
@@ -38,7 +38,7 @@ def vehicle_problem(rho):
     return [np.asarray(v) for v in lqr_weights(rs.VehicleParams(), rho)]
 
 
-@pytest.mark.parametrize("rho", [K_O_RHO, K_P_RHO])
+@pytest.mark.parametrize("rho", [K_O_RHO, K_FRUGAL_RHO])
 def test_vehicle_lqr_matches_scipy_and_control(rho):
     A, B, Q, R, N = vehicle_problem(rho)
     K, S, E = lqr(A, B, Q, R, N)

@@ -6,12 +6,9 @@ import numpy as np
 import pytest
 
 import railsusp_jax as rs
-from railsusp_jax.auglag import design_map
-from railsusp_jax.controller import K_O_RHO
-from railsusp_jax.design import DesignSpace
-from railsusp_jax.optimize import kkt_residual, solve
-from railsusp_jax.problem import Problem
-from railsusp_jax.study import lqr_study, passive_study
+from railsusp_jax.control import K_O_RHO
+from railsusp_jax.design import CoDesignProblem, DesignSpace, design_map, kkt_residual, optimize
+from railsusp_jax.studies._batch import lqr_study, passive_study
 from railsusp_jax.track import make_track
 
 
@@ -19,38 +16,38 @@ from railsusp_jax.track import make_track
 def opt(params, section1):
     """--vary rho on section1, eta 35 %, mu 0 (rho2 holds the scale gauge)."""
     space = DesignSpace.create(("rho1", "rho2", "rho3", "rho4"))
-    return solve(Problem(params, space, (section1,)), eta=0.35, mu=0.0)
+    return optimize(CoDesignProblem((section1,), params, space), eta=0.35, mu=0.0)
 
 
 def test_optimum_beats_paper_Ko_at_zero_energy(opt, params, section1):
     ko = lqr_study(params, section1, np.asarray(K_O_RHO))
-    W = 10.0 * opt["c"][0]
+    W = 10.0 * opt.c[0]
     assert W <= 1e-6  # self-powered
-    assert abs(W) < 1e-3 and "W[section1]" in opt["active"]  # the energy constraint is active
-    assert opt["objective"] < 0.95 * float(ko["yca"]) * 1e3  # at least 5 % better than the paper's K_o
+    assert abs(W) < 1e-3 and "W[section1]" in opt.active  # the energy constraint is active
+    assert opt.objective < 0.95 * float(ko["yca"]) * 1e3  # at least 5 % better than the paper's K_o
     # the smoothed energy used by the optimiser agrees with the exact one at the optimum (0.01 W width)
-    d = opt["design"]
+    d = opt.design
     s = lqr_study(params, section1, np.array([d["rho1"], d["rho2"], d["rho3"], d["rho4"]]))
     assert abs(1.35 * float(s["A_plus"]) - 0.65 * float(s["A_minus"]) - W) < 0.05
-    assert float(s["yca"]) * 1e3 == pytest.approx(opt["objective"], rel=1e-12)
+    assert float(s["yca"]) * 1e3 == pytest.approx(opt.objective, rel=1e-12)
 
 
 def test_kkt_conditions_hold(opt):
     """Projected gradient of the Lagrangian with SLSQP's own multipliers, and with NNLS-fitted ones."""
-    lam = opt["solver_multipliers"]
+    lam = opt.solver_multipliers
     assert np.all(lam >= -1e-8)
     assert lam[0] > 0.5  # energy multiplier: the constraint binds
     assert np.all(lam[1:] < 1e-8)  # strokes and stability are slack
     assert kkt_residual(opt, lam) < 1e-4
-    assert opt["kkt_residual"] < 1e-4
-    np.testing.assert_allclose(opt["multipliers"][0], lam[0], rtol=1e-3)
+    assert opt.kkt_residual < 1e-4
+    np.testing.assert_allclose(opt.multipliers[0], lam[0], rtol=1e-3)
     # a wrong multiplier must fail the check (the test can fail)
     assert kkt_residual(opt, lam * 1.5) > 1e-2
 
 
 def test_gauge_scale_invariance(params, section1):
     """K(c rho) = K(rho): the reason rho2 is held when all four weights are free."""
-    from railsusp_jax.controller import design_gain
+    from railsusp_jax.control import design_gain
     r = jnp.asarray(K_O_RHO)
     np.testing.assert_allclose(design_gain(params, 7.3 * r), design_gain(params, r), rtol=1e-8, atol=1e-12)
     assert DesignSpace.create(("rho1", "rho2", "rho3", "rho4")).names == ("rho1", "rho3", "rho4")
@@ -61,7 +58,7 @@ def test_gauge_scale_invariance(params, section1):
 def short_problem(params, section1):
     """First 100 m of section1: the vmapped augmented Lagrangian is slow on 2 CPU cores (~45 s a point)."""
     t = make_track(section1.distance[:401], section1.lateral[:401], name="section1-100m")
-    return Problem(params, DesignSpace.create(("rho13", "rho2", "rho4")), (t,))
+    return CoDesignProblem((t,), params, DesignSpace.create(("rho13", "rho2", "rho4")))
 
 
 @pytest.fixture(scope="module")
@@ -73,11 +70,11 @@ def test_design_map_matches_single_slsqp_optimisations(short_problem, dmap):
     """The vmapped augmented Lagrangian (pure JAX, optax L-BFGS) agrees with SLSQP point by point."""
     for i, eta in enumerate(dmap["eta"]):
         for j, mu in enumerate(dmap["mu"]):
-            r = solve(short_problem, eta=eta, mu=mu)
+            r = optimize(short_problem, eta=eta, mu=mu)
             assert dmap["max_violation"][i, j] < 1e-8
-            assert dmap["objective"][i, j] == pytest.approx(r["objective"], rel=1e-6)
-            np.testing.assert_allclose(dmap["x"][i, j], r["x"], atol=1e-4)  # log design
-            np.testing.assert_allclose(dmap["multipliers"][i, j, 0], r["solver_multipliers"][0], rtol=1e-3)
+            assert dmap["objective"][i, j] == pytest.approx(r.objective, rel=1e-6)
+            np.testing.assert_allclose(dmap["x"][i, j], r.x, atol=1e-4)  # log design
+            np.testing.assert_allclose(dmap["multipliers"][i, j, 0], r.solver_multipliers[0], rtol=1e-3)
 
 
 def test_design_map_trend(dmap):
@@ -96,10 +93,10 @@ def test_electromechanical_design_self_powered_on_three_tracks(params, three_sho
     """mu = 15 %: one design (rho4, k_t, n) with W_elec <= 0 on all three tracks at once (200 m of each here;
     the full tracks with rho13, rho4, k_t, n, r_arm free: experiments/optimised.py and the README)."""
     space = DesignSpace.create(("rho4", "k_t", "n"))
-    prob = Problem(params, space, three_short, actuator_model="electromechanical")
-    r = solve(prob, eta=0.35, mu=0.15, maxiter=60, strict=False)
-    rep = prob.report(r["x"], 0.35, 0.15)
-    assert r["max_violation"] < 1e-6
+    prob = CoDesignProblem(three_short, params, space, actuator_model="electromechanical")
+    r = optimize(prob, eta=0.35, mu=0.15, maxiter=60, strict=False)
+    rep = prob.report(r.x, 0.35, 0.15)
+    assert r.max_violation < 1e-6
     for t in three_short:
         d = rep["per_track"][t.name]
         assert d["W_J"] <= 1e-5

@@ -5,9 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from railsusp_jax.actuator import ActuatorParams
-from railsusp_jax.design import DesignSpace, parse_bounds, parse_vary
-from railsusp_jax.problem import Problem
+from railsusp_jax.design import CoDesignProblem, DesignSpace, parse_bounds, parse_vary
+from railsusp_jax.model import ActuatorParams
 
 
 def test_parse_vary_and_errors():
@@ -33,6 +32,21 @@ def test_actuator_mapping_and_c_eq():
     assert sp.describe(x, "electromechanical")["c_eq"] == pytest.approx(5e4)
 
 
+
+def test_pi_gain_names_and_legacy_aliases():
+    """PI gains are pi_kp / pi_ki; the names K_p / K_i of before the redesign are still accepted."""
+    assert parse_vary("pi") == ("pi_kp", "pi_ki")
+    assert parse_vary("K_p,K_i") == ("pi_kp", "pi_ki")
+    assert parse_bounds("K_p=1:10") == {"pi_kp": (1.0, 10.0)}
+    sp = DesignSpace.create(("K_p", "pi_ki"))
+    assert sp.names == ("pi_kp", "pi_ki")
+    x = jnp.log(jnp.array([4.0, 0.2]))
+    act = sp.actuator_of(x)
+    assert float(act.pi_proportional_gain) == pytest.approx(4.0, rel=1e-12)
+    assert float(act.pi_integral_gain) == pytest.approx(0.2, rel=1e-12)
+    d = sp.describe(x, "electromechanical")
+    assert d["pi_kp"] == d["K_p"] == pytest.approx(4.0) and d["pi_ki"] == d["K_i"] == pytest.approx(0.2)
+
 def _fd_jacobian(fun, x, h):
     cols = []
     for k in range(x.size):
@@ -51,7 +65,7 @@ def track100(section1):
 def test_jacobian_ideal_forward_reverse_fd(params, track100):
     """Step study (log coordinates, max relative error over entries > 1e-3 of the largest; on 400 m):
     h = 1e-2: 6e-5, 1e-3: 8e-7, 1e-4: 1.8e-8, 1e-5: 2.5e-7 (round-off); h = 1e-4 is used."""
-    prob = Problem(params, DesignSpace.create(("rho13", "rho2", "rho4")), (track100,))
+    prob = CoDesignProblem((track100,), params, DesignSpace.create(("rho13", "rho2", "rho4")))
     x = prob.space.x0() + np.array([0.1, -0.05])
     v, J = jax.jit(lambda z: prob.jacobian(z, 0.35, 0.1))(jnp.asarray(x))
     Jr = jax.jit(jax.jacrev(lambda z: prob.vector(z, 0.35, 0.1)))(jnp.asarray(x))
@@ -67,8 +81,8 @@ def test_jacobian_electromechanical_fd(params, track100):
     Step study (as above): h = 1e-2: 0.35, 1e-3: 3e-3, 1e-4: 3e-5, 1e-5: 1.4e-6 - the peak
     values (max over samples) are only piecewise smooth, so the step must stay below the
     distance to the next switch of the arg-max; h = 1e-5 is used."""
-    prob = Problem(params, DesignSpace.create(("rho4", "k_t", "n", "r_arm")), (track100,),
-                   actuator_model="electromechanical")
+    prob = CoDesignProblem((track100,), params, DesignSpace.create(("rho4", "k_t", "n", "r_arm")),
+                           actuator_model="electromechanical")
     x = prob.space.x0()
     v, J = jax.jit(lambda z: prob.jacobian(z, 0.35, 0.15))(jnp.asarray(x))
     Jfd = _fd_jacobian(jax.jit(lambda z: prob.vector(z, 0.35, 0.15)), x, 1e-5)
@@ -80,9 +94,9 @@ def test_jacobian_electromechanical_fd(params, track100):
 
 def test_bad_problem_inputs(params, short_track):
     with pytest.raises(ValueError, match="no actuator parameters"):
-        Problem(params, DesignSpace.create(("rho4", "k_t")), (short_track,))
+        CoDesignProblem((short_track,), params, DesignSpace.create(("rho4", "k_t")))
     with pytest.raises(ValueError, match="objective term"):
-        Problem(params, DesignSpace.create(("rho4",)), (short_track,), objective=(("ycb", 1.0),))
+        CoDesignProblem((short_track,), params, DesignSpace.create(("rho4",)), objective=(("ycb", 1.0),))
     with pytest.raises(ValueError, match="actuator model"):
-        Problem(params, DesignSpace.create(("rho4",)), (short_track,), actuator_model="hydraulic")
+        CoDesignProblem((short_track,), params, DesignSpace.create(("rho4",)), actuator_model="hydraulic")
     assert ActuatorParams().c_eq > 0

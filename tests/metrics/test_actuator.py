@@ -1,4 +1,6 @@
-"""Electromechanical runs: force tracking, ride vs ideal, energy convergence, engines, gradients."""
+"""Electromechanical runs: force tracking, ride vs ideal, energy convergence, engines, gradients.
+(The CLI and case-runner tests that lived here: tests/cli/test_cli_electromechanical.py,
+tests/studies/test_cases_electromechanical.py.)"""
 
 import jax
 import jax.numpy as jnp
@@ -6,18 +8,18 @@ import numpy as np
 import pytest
 
 import railsusp_jax as rs
-from railsusp_jax.actuator import ActuatorParams, electromechanical_system
-from railsusp_jax.controller import K_O_RHO, design_gain
-from railsusp_jax.electromech import (c_eq_at_zero_energy, electrical_energy, electrical_works, em_study,
-                                      em_study_jit, eq17_energy, run_em_case)
+from railsusp_jax.control import K_O_RHO, close_loop, design_gain
+from railsusp_jax.metrics import c_eq_at_zero_energy, electrical_energy, electrical_from_works, eq17_energy
+from railsusp_jax.model import ActuatorParams
 from railsusp_jax.simulate import DiffraxSimulator, FOHSimulator, wheelset_inputs
-from railsusp_jax.study import lqr_study
+from railsusp_jax.studies._batch import em_study, lqr_study
+from tests._helpers import central_difference
 
 ACT = ActuatorParams()
 
 
 def test_force_tracking_and_ride_close_to_ideal(params, section1):
-    s = em_study_jit(params, ACT, section1, jnp.asarray(K_O_RHO), substeps=4)
+    s = em_study(params, ACT, section1, jnp.asarray(K_O_RHO), substeps=4)
     assert float(s["tracking_error"]) < 0.02
     ideal = lqr_study(params, section1, jnp.asarray(K_O_RHO))
     for k in ("yc", "yc1", "yc2", "yca", "psic", "thetac"):
@@ -27,33 +29,22 @@ def test_force_tracking_and_ride_close_to_ideal(params, section1):
 def test_energy_converges_with_substeps(params, section1):
     W = {}
     for n in (4, 16):
-        s = em_study_jit(params, ACT, section1, jnp.asarray(K_O_RHO), substeps=n)
-        W[n] = float(electrical_energy(s["P_plus"], s["P_minus"], 0.15)["W"])
+        s = em_study(params, ACT, section1, jnp.asarray(K_O_RHO), substeps=n)
+        W[n] = float(electrical_from_works(s["P_plus"], s["P_minus"], 0.15).W)
     assert abs(W[4] - W[16]) < max(0.005 * abs(W[16]), 0.1), W
 
 
 def test_foh_and_diffrax_agree(params, short_track):
     K = design_gain(params, jnp.asarray(K_O_RHO))
-    sysm = electromechanical_system(params, ACT, K)
+    sysm = close_loop(params, K, ACT)
     w, dt = wheelset_inputs(short_track, params, substeps=4)
     a = FOHSimulator()(sysm, w, dt)
     b = jax.jit(DiffraxSimulator(rtol=1e-9, atol=1e-11))(sysm, w, dt)
-    Wa, Wb = (float(electrical_energy(*electrical_works(r), 0.0)["W"]) for r in (a, b))
+    Wa, Wb = (float(electrical_energy(r, 0.0).W) for r in (a, b))
     assert abs(Wa - Wb) < 1e-4 * max(abs(Wa), 1.0)
     k = sysm.outputs.index("yc_dd")
     ya, yb = np.asarray(a.y[:, k]), np.asarray(b.y[:, k])
     assert np.max(np.abs(ya - yb)) < 1e-5 * np.max(np.abs(ya))
-
-
-def test_cli_json_keys(capsys):
-    from railsusp_jax.cli import main
-    import json
-    rc = main(["simulate", "--track", "section3", "--controller", "lqr", "--actuator", "electromechanical",
-               "--mu", "0.15", "--json"])
-    d = json.loads(capsys.readouterr().out)
-    assert rc == 0 and set(d["energy_electrical"]) >= {"E_plus", "E_minus", "W"}
-    assert set(d["actuator"]) >= {"c_eq", "peak_motor_speed_rpm", "rms_torque_Nm", "peak_torque_Nm"}
-    assert d["closed_loop"]["max_real_part"] < 0 and d["closed_loop"]["states"] == 46
 
 
 GRAD_PARAMS = ["torque_constant", "back_emf_constant", "screw_pitch", "winding_resistance", "winding_inductance",
@@ -66,7 +57,7 @@ def em_grad(params):
 
     def f(act, rho):
         s = em_study(params, act, track, rho, substeps=4)
-        W = electrical_energy(s["P_plus"], s["P_minus"], 0.15)["W"]
+        W = electrical_from_works(s["P_plus"], s["P_minus"], 0.15).W
         return {"W": W, "yca": s["yca"]}
 
     fj = jax.jit(f)
@@ -115,63 +106,47 @@ def test_fd_noise_floor_study_for_weak_sensitivity(em_grad):
 
 def test_gradient_wrt_rho_through_actuator(em_grad):
     f, J = em_grad
-    from conftest import central_difference
     for k in range(4):
         fd = central_difference(lambda r: f(ACT, r)["W"], K_O_RHO, k)
         assert abs(float(J["W"][1][k]) - fd) <= 1e-4 * abs(fd)
 
 
 def test_eq17_zero_energy_c_eq_by_newton(params, section1):
-    from railsusp_jax.energy import actuator_signals
+    from railsusp_jax.control import closed_loop_system
+    from railsusp_jax.metrics import actuator_signals
     from railsusp_jax.simulate import simulate
-    from railsusp_jax.system import closed_loop_system
-    res = simulate(closed_loop_system(params, design_gain(params, jnp.asarray(K_O_RHO))), section1, params)
+    res = simulate(closed_loop_system(params, design_gain(params, jnp.asarray(K_O_RHO))), section1)
     U, zd = actuator_signals(res)
-    c = c_eq_at_zero_energy(U, zd, res.dt, mu=0.0)
-    assert abs(float(eq17_energy(U, zd, res.dt, c)["W"])) < 1e-6
+    c = c_eq_at_zero_energy(res, mu=0.0)
+    assert abs(float(eq17_energy(res, c).W)) < 1e-6
     # mu = 0: W17 is (1/c) int U^2 + int U zdot, so c* = int U^2 / (-int U zdot)
-    from railsusp_jax.energy import trapezoid
+    from railsusp_jax.metrics import trapezoid
     c_closed = float(jnp.sum(trapezoid(U**2, res.dt)) / -jnp.sum(trapezoid(U * zd, res.dt)))
     assert abs(c / c_closed - 1) < 1e-8
     # d W17 / d c_eq vs central differences
-    g = float(jax.grad(lambda cc: eq17_energy(U, zd, res.dt, cc, 0.15)["W"])(7.7e4))
+    g = float(jax.grad(lambda cc: eq17_energy(res, cc, 0.15).W)(7.7e4))
     h = 7.7e4 * 1e-5
-    fd = float((eq17_energy(U, zd, res.dt, 7.7e4 + h, 0.15)["W"] - eq17_energy(U, zd, res.dt, 7.7e4 - h, 0.15)["W"])
-               / (2 * h))
+    fd = float((eq17_energy(res, 7.7e4 + h, 0.15).W - eq17_energy(res, 7.7e4 - h, 0.15).W) / (2 * h))
     assert abs(g - fd) < 1e-4 * abs(fd)
-    assert c > c_eq_at_zero_energy(U, zd, res.dt, mu=0.0) * 0.999  # consistent
-    assert c_eq_at_zero_energy(U, zd, res.dt, mu=0.15) > c  # storage losses need a larger c_eq
-
-
-def test_unstable_loop_is_reported(params, section1):
-    bad = ACT.replace(pi_proportional_gain=600.0)
-    with pytest.raises(ValueError, match="unstable"):
-        run_em_case(section1, params, bad)
+    assert c > c_eq_at_zero_energy(res, mu=0.0) * 0.999  # consistent
+    assert c_eq_at_zero_energy(res, mu=0.15) > c  # storage losses need a larger c_eq
 
 
 def test_saturation_option(params, short_track):
     """Infinite limits reproduce the linear loop; finite limits hold at every sample."""
     import jax
-    from railsusp_jax.actuator import saturated_system
+    from railsusp_jax.control import saturated_system
+    from railsusp_jax.model import active_plant
     from railsusp_jax.simulate import simulate
     K = design_gain(params, jnp.asarray(K_O_RHO))
     sim = jax.jit(DiffraxSimulator(rtol=1e-8, atol=1e-10))
-    lin = simulate(electromechanical_system(params, ACT, K), short_track, params, substeps=4)
-    free = simulate(saturated_system(params, ACT, K), short_track, params, substeps=4, simulator=sim)
+    lin = simulate(close_loop(params, K, ACT), short_track, substeps=4)
+    free = simulate(saturated_system(active_plant(params), ACT, K), short_track, substeps=4, simulator=sim)
     k = lin.outputs.index("yc_dd")
     assert np.max(np.abs(np.asarray(free.y[:, k] - lin.y[:, k]))) < 1e-6 * np.max(np.abs(np.asarray(lin.y[:, k])))
     vmax = 0.5 * float(jnp.max(jnp.abs(lin["v_a1"])))
-    rv = simulate(saturated_system(params, ACT, K, voltage_limit=vmax), short_track, params, substeps=4, simulator=sim)
+    rv = simulate(close_loop(params, K, ACT, voltage_limit=vmax), short_track, substeps=4, simulator=sim)
     assert float(jnp.max(jnp.abs(jnp.stack([rv["v_a1"], rv["v_a2"]])))) <= vmax * (1 + 1e-12)
     imax = 0.5 * float(jnp.max(jnp.abs(lin["i_a1"])))
-    ri = simulate(saturated_system(params, ACT, K, current_limit=imax), short_track, params, substeps=4, simulator=sim)
+    ri = simulate(close_loop(params, K, ACT, current_limit=imax), short_track, substeps=4, simulator=sim)
     assert float(jnp.max(jnp.abs(jnp.stack([ri["i_a1"], ri["i_a2"]])))) <= imax * (1 + 1e-3)
-
-
-def test_limited_run_through_run_case_carries_storage(params, short_track):
-    """The public path with limits (scenario B storage included) runs and respects the limit."""
-    from railsusp_jax.scenarios import run_case
-    d = run_case(short_track, params, controller="lqr", actuator="electromechanical", mu=0.15, voltage_limit=60.0)
-    assert d["engine"] == "diffrax" and d["actuator"]["peak_voltage_V"] <= 60.0 * (1 + 1e-12)
-    assert len(d["storage_J"]) > 10 and abs(d["storage_J"][0] - (-50.0)) < 1e-12
-    assert abs(d["final_storage_J"] - (-50.0 + d["energy_electrical"]["W"])) < 0.05

@@ -2,7 +2,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from railsusp_jax.comfort import continuous_comfort, sperling, wd, wd_weighted
+from railsusp_jax.metrics import continuous_comfort, sperling, wd, wd_weighted
 
 # ISO 2631-1:1997 Table 3 (= EN 12299 W_d), weighting factors x 1000 incl. band limiting
 WD_TABLE = {0.5: 853, 1.0: 1011, 2.0: 890, 4.0: 512, 8.0: 253, 16.0: 125}

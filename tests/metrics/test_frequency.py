@@ -1,17 +1,18 @@
-"""Spectral (frequency-domain) ride and closed-form expected energy against long time-domain runs."""
+"""Spectral (frequency-domain) ride and closed-form expected energy against long time-domain runs.
+(The CLI tests that lived here: tests/cli/test_cli_spectral.py.)"""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from railsusp_jax import spectral
-from railsusp_jax.controller import K_O_RHO, design_gain
-from railsusp_jax.energy import energy_from_result
-from railsusp_jax.ride import ride_indices
+from railsusp_jax.control import K_O_RHO, closed_loop_system, design_gain
+from railsusp_jax.metrics import energy, ride_indices
+from railsusp_jax.metrics import frequency as spectral
+from railsusp_jax.model import passive_system
 from railsusp_jax.simulate import simulate
-from railsusp_jax.system import closed_loop_system, passive_system
 from railsusp_jax.track import synthesize_track
+from tests._helpers import central_difference
 
 BAND = (3.0, 70.0)
 
@@ -33,8 +34,8 @@ def test_spectral_ride_within_3_percent_of_time_domain(params, long_track, grid,
     om, St = grid
     sysm = passive_system(params) if controller == "passive" else closed_loop_system(
         params, design_gain(params, jnp.asarray(K_O_RHO)))
-    sr = spectral.spectral_ride(sysm, params, St, om)
-    ri = ride_indices(simulate(sysm, long_track, params))
+    sr = spectral.spectral_ride(sysm, St, om)
+    ri = ride_indices(simulate(sysm, long_track))
     for k in ("yc", "yc1", "yc2", "yca", "psic", "thetac"):
         assert abs(float(sr[k] / ri[k]) - 1) < 0.03, k
 
@@ -43,13 +44,13 @@ def test_spectral_ride_within_3_percent_of_time_domain(params, long_track, grid,
 def test_expected_energy_rate_within_5_percent(params, long_track, grid, eta, mu):
     om, St = grid
     sysm = closed_loop_system(params, design_gain(params, jnp.asarray(K_O_RHO)))
-    e = spectral.expected_energy_rate(sysm, params, St, om, eta, mu)
-    res = simulate(sysm, long_track, params)
+    e = spectral.expected_energy_rate(sysm, St, om, eta, mu)
+    res = simulate(sysm, long_track)
     T = float(res.dt) * (res.y.shape[0] - 1)
-    et = energy_from_result(res, eta, mu)
-    assert abs(float(e["W"]) / (float(et["W"]) / T) - 1) < 0.05
+    et = energy(res, eta, mu)
+    assert abs(float(e.W) / (float(et.W) / T) - 1) < 0.05
     for k in ("E_plus", "E_minus"):
-        assert abs(float(e[k]) / (float(et[k]) / T) - 1) < 0.05
+        assert abs(float(getattr(e, k)) / (float(getattr(et, k)) / T) - 1) < 0.05
 
 
 def test_expected_energy_gradient_wrt_rho(params, grid):
@@ -57,34 +58,10 @@ def test_expected_energy_gradient_wrt_rho(params, grid):
 
     def W(rho):
         sysm = closed_loop_system(params, design_gain(params, rho))
-        return spectral.expected_energy_rate(sysm, params, St, om, 0.25, 0.0)["W"]
+        return spectral.expected_energy_rate(sysm, St, om, 0.25, 0.0).W
 
     f = jax.jit(W)
     g = jax.jit(jax.grad(W))(jnp.asarray(K_O_RHO))
-    from conftest import central_difference
     for k in range(4):
         fd = central_difference(f, K_O_RHO, k)
         assert abs(float(g[k]) - fd) <= 1e-4 * abs(fd), k
-
-
-def test_cli_spectral(capsys):
-    import json
-    from railsusp_jax.cli import main
-    rc = main(["spectral", "--psd", "german-low", "--rms", "1.0", "--band", "3:70", "--controller", "lqr", "--json"])
-    d = json.loads(capsys.readouterr().out)
-    assert rc == 0 and set(d["ride"]) >= {"yc", "yc1", "yc2", "yca", "psic", "thetac"} and "energy_rate_W" in d
-    rc = main(["spectral", "--psd", "section1", "--rms", "1.0", "--controller", "passive", "--json"])
-    d2 = json.loads(capsys.readouterr().out)
-    assert rc == 0 and 30 < d2["ride"]["yca"] < 100
-
-
-def test_spectral_with_electromechanical_actuator_close_to_ideal(capsys):
-    import json
-    from railsusp_jax.cli import main
-    out = {}
-    for act in ("ideal", "electromechanical"):
-        rc = main(["spectral", "--controller", "lqr", "--actuator", act, "--points", "1500", "--json"])
-        out[act] = json.loads(capsys.readouterr().out)
-        assert rc == 0
-    for k in ("yca", "psic", "thetac"):
-        assert abs(out["electromechanical"]["ride"][k] / out["ideal"]["ride"][k] - 1) < 0.02

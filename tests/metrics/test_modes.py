@@ -1,7 +1,7 @@
 import numpy as np
 
 import railsusp_jax as rs
-from railsusp_jax.modes import critical_speed, max_real_part, modes_report
+from railsusp_jax.metrics import critical_speed, max_real_part, modes_report
 
 
 def test_critical_speed_against_bruteforce_sweep(params):

@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from railsusp_jax.spectrum import stability_measures
+from railsusp_jax.metrics import stability_measures
 
 
 def _matrix(seed=0, n=8):

@@ -2,7 +2,7 @@ import jax
 import pytest
 
 import railsusp_jax as rs
-from railsusp_jax.params import PARAM_INFO, load_config
+from railsusp_jax.model import PARAM_INFO, load_config
 
 
 def test_float64_enabled():
@@ -13,7 +13,7 @@ def test_float64_enabled():
 def test_defaults_are_table_v(params):
     assert params.car_body_mass == 32000.0
     assert params.secondary_lateral_damping == 5.2e4
-    assert params.bogie_cg_to_primary_lateral == -0.2085  # literal sign (ERRATA 7)
+    assert params.bogie_cg_to_primary_lateral == -0.2085  # literal sign (docs/conventions.md)
     assert params.speed == 50.0
     assert set(PARAM_INFO) == set(params.to_dict())
 

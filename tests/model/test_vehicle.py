@@ -6,12 +6,11 @@ import numpy as np
 import pytest
 
 import railsusp_jax as rs
-from railsusp_jax.system import passive_system
-from railsusp_jax.vehicle import IDX, NQ, build_model
+from railsusp_jax.model import IDX, NQ, build_model, passive_system
 
 
 def paper_forces(p, q, qd, U, yr):
-    """Right-hand sides of eqs (1)-(8) as printed (active form), with ERRATA 1
+    """Right-hand sides of eqs (1)-(8) as printed (active form), with the h_tp theta correction of docs/conventions.md
     (h_tp theta, not h_tp thetadot, in the stiffness brackets). Returns the
     generalised force vector in the order of q (eq 9)."""
     g = lambda n: q[IDX[n]]  # noqa: E731
@@ -125,7 +124,7 @@ def test_passive_vehicle_stable_at_50(params):
 
 def test_passive_output_U_is_damper_force(params, short_track):
     from railsusp_jax.simulate import simulate
-    r = simulate(passive_system(params), short_track, params)
+    r = simulate(passive_system(params), short_track)
     np.testing.assert_allclose(np.asarray(r["U1"]), -params.secondary_lateral_damping * np.asarray(r["zdot1"]))
 
 

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from railsusp_jax.ride import ride_indices
+from railsusp_jax.metrics import ride_indices
+from railsusp_jax.model import passive_system
 from railsusp_jax.simulate import DiffraxSimulator, FOHSimulator, simulate, wheelset_inputs
-from railsusp_jax.system import passive_system
 
 
 def _yca(y, names):
@@ -22,6 +22,10 @@ def test_wheelset_inputs_delays(params, short_track):
     for i, lag in enumerate([0, 10, 72, 82]):
         np.testing.assert_allclose(np.asarray(w[lag:, i]), y[: y.size - lag], atol=1e-15)
         assert np.all(np.asarray(w[:lag, i]) == 0.0)
+    # a system carries the speed and offsets it was built for: the same inputs
+    ws, dts = wheelset_inputs(short_track, passive_system(params))
+    np.testing.assert_array_equal(np.asarray(ws), np.asarray(w))
+    assert float(dts) == float(dt)
 
 
 def test_foh_diffrax_lsim_agree(params, short_track):
@@ -45,7 +49,7 @@ def test_foh_diffrax_lsim_agree(params, short_track):
 def test_vmap_over_speed_matches_loop(params, short_track):
     def yca(v):
         p = params.replace(speed=v)
-        return ride_indices(simulate(passive_system(p), short_track, p))["yca"]
+        return ride_indices(simulate(passive_system(p), short_track))["yca"]
 
     vs = jnp.array([30.0, 50.0, 70.0])
     batched = jax.jit(jax.vmap(yca))(vs)
@@ -55,7 +59,7 @@ def test_vmap_over_speed_matches_loop(params, short_track):
 
 def test_gradient_wrt_speed_and_stiffness_matches_fd(params, short_track):
     def yca(p):
-        return ride_indices(simulate(passive_system(p), short_track, p))["yca"]
+        return ride_indices(simulate(passive_system(p), short_track))["yca"]
 
     f = jax.jit(yca)
     g = jax.jit(jax.grad(yca))(params)
@@ -67,7 +71,7 @@ def test_gradient_wrt_speed_and_stiffness_matches_fd(params, short_track):
 
 
 def test_passive_section1_ride_per_mm_near_paper(params, section1):
-    ind = ride_indices(simulate(passive_system(params), section1, params))
+    ind = ride_indices(simulate(passive_system(params), section1))
     yca_mm = float(ind["yca"]) * 1e3
     # Table I: 64.0 mm/s^2 per mm (track 1); synthetic stand-in -> within 15 %
     assert 64.0 * 0.85 < yca_mm < 64.0 * 1.15
@@ -77,15 +81,15 @@ def test_passive_section1_ride_per_mm_near_paper(params, section1):
 def test_padded_track_gives_identical_results(params):
     """Zero-padding a track to a shared length (one compiled program) changes nothing."""
     import railsusp_jax as rs
-    from railsusp_jax.energy import energy_from_result
+    from railsusp_jax.metrics import energy
     from railsusp_jax.track import pad_track
     t = rs.bundled_track("section3")
     tp = pad_track(t, 9000)
-    a = simulate(passive_system(params), t, params)
-    b = simulate(passive_system(params), tp, params)
+    a = simulate(passive_system(params), t)
+    b = simulate(passive_system(params), tp)
     ia, ib = ride_indices(a), ride_indices(b)
     for k in ia:
         assert abs(float(ib[k] / ia[k]) - 1) < 1e-12, k
-    ea, eb = energy_from_result(a, 0.35, 0.1), energy_from_result(b, 0.35, 0.1)
-    assert abs(float(eb["W"] / ea["W"]) - 1) < 1e-12
+    ea, eb = energy(a, 0.35, 0.1), energy(b, 0.35, 0.1)
+    assert abs(float(eb.W / ea.W) - 1) < 1e-12
     assert tp.info()["rms_mm"] == pytest.approx(t.info()["rms_mm"]) and tp.length == t.length

@@ -3,8 +3,7 @@ import pytest
 import scipy.signal
 
 import railsusp_jax as rs
-from railsusp_jax import spectra
-from railsusp_jax.track import TrackError, load_track, synthesize_track, write_track
+from railsusp_jax.track import TrackError, load_track, make_track, spectra, synthesize_track, write_track
 
 
 def _write(tmp_path, text, name="t.csv"):
@@ -101,3 +100,40 @@ def test_resolve_unknown_bundled_name_is_a_path(tmp_path):
     from railsusp_jax.track import resolve_track
     with pytest.raises(TrackError, match="cannot read"):
         resolve_track(str(tmp_path / "nope.csv"))
+
+
+def test_crop_keeps_the_samples_in_range(section1):
+    t = section1.crop(100.0, 350.0)
+    d = np.asarray(t.distance)
+    assert t.n_samples == 1001  # (350 - 100) / 0.25 + 1, both ends included
+    assert d[0] == pytest.approx(100.0) and d[-1] == pytest.approx(350.0)
+    assert t.spacing == pytest.approx(section1.spacing) and t.name == section1.name
+    i0 = int(round((100.0 - float(section1.distance[0])) / section1.spacing))
+    np.testing.assert_array_equal(np.asarray(t.lateral), np.asarray(section1.lateral)[i0:i0 + 1001])
+    assert t.info()["provenance"]["cropped_m"] == "100:350"
+    # open ends: from the start / to the end of the track
+    assert t.crop(end_m=200.0).n_samples == 401 and float(t.crop(start_m=300.0).distance[-1]) == pytest.approx(350.0)
+    # a range between samples keeps only the samples inside it
+    t2 = section1.crop(100.1, 100.9)
+    np.testing.assert_allclose(np.asarray(t2.distance), [100.25, 100.5, 100.75])
+
+
+def test_crop_of_a_padded_track_ignores_the_padding(section1):
+    from railsusp_jax.track import pad_track
+    t = make_track(section1.distance[:401], section1.lateral[:401], name="s100")
+    tp = pad_track(t, 1000)
+    c = tp.crop(50.0, None)
+    assert c.n_samples == 201 and float(c.distance[-1]) == pytest.approx(float(t.distance[-1]))
+
+
+@pytest.mark.parametrize("start,end,needle", [
+    (200.0, 100.0, "start < end"),
+    (100.0, 100.0, "start < end"),
+    (float("nan"), 100.0, "finite"),
+    (100.05, 100.2, "fewer than 2 samples"),  # between two samples: none inside
+    (100.1, 100.3, "fewer than 2 samples"),  # one sample (100.25) is not a track
+    (5000.0, 6000.0, "fewer than 2 samples"),  # beyond the track's end
+])
+def test_crop_rejects_an_empty_range(section1, start, end, needle):
+    with pytest.raises(ValueError, match=needle):
+        section1.crop(start, end)

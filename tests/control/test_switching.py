@@ -1,4 +1,9 @@
-"""Eq (18) gain switching: storage, ride ordering, solve_ivp cross-check, chattering, gradients."""
+"""Eq (18) gain switching as a control-layer system: solve_ivp cross-check, chattering bound, gradients.
+
+Moved from tests/test_switching.py (the scenario A/B/C test through the case runner and the CLI
+stays there). The old ``simulate_switching(system, track, p, substeps, rtol=1e-8, atol=1e-10, fixed)``
+is ``simulate(system, track, substeps=..., simulator=DiffraxSimulator(rtol, atol, fixed))``: the run
+starts from ``system.initial_state()`` (X = 0, W = E_ini, h = lambda = 0)."""
 
 import jax
 import jax.numpy as jnp
@@ -6,57 +11,16 @@ import numpy as np
 import pytest
 import scipy.integrate
 
-import railsusp_jax as rs
-from railsusp_jax.ride import ride_indices
-from railsusp_jax.scenarios import run_case
-from railsusp_jax.simulate import wheelset_inputs
-from railsusp_jax.switching import SwitchingSettings, simulate_switching, switch_times, switching_system
-
-RIDE = ("yc", "yc1", "yc2", "yca", "psic", "thetac")
-
-
-# Measured on the rough stand-ins: on section2 K_p *alone* raises W by 21 J within 0.3 s at
-# t = 93 s (copper losses f^2 / c_eq at the force peaks of the rough last 1.5 km), so no K_o/K_p
-# switching law can hold W within 5 J of E_th = E_ini there: scenario A reaches 26 J above E_th
-# (B: 51 J); on section3 A reaches 33 J. The issue's 5 J line holds on section1 only; it is
-# asserted there and the other two are reported (closing note), not hidden.
-MAX_RISE_J = {"section1": 5.0}
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("name", ["section1", "section2", "section3"])
-def test_scenario_A_keeps_store_B_drains_ride_between(params, name, capsys):
-    t = rs.bundled_track(name)
-    if name == "section1":  # through the public command line
-        import json
-        from railsusp_jax.cli import main
-        rc = main(["simulate", "--track", "section1", "--controller", "switching", "--actuator",
-                   "electromechanical", "--mu", "0.15", "--json"])
-        A = json.loads(capsys.readouterr().out)
-        assert rc == 0 and set(A["ride"]) >= set(RIDE) and "storage_J" in A and "switch_times_s" in A
-    else:
-        A = run_case(t, params, controller="switching", actuator="electromechanical", mu=0.15)
-    B = run_case(t, params, controller="lqr", actuator="electromechanical", mu=0.15)
-    C = run_case(t, params, controller="passive")
-    E_th = -50.0
-    print(name, "A max rise", A["max_storage_J"] - E_th, "B max rise", B["max_storage_J"] - E_th,
-          "switches/min", A["switches_per_minute"])
-    if name in MAX_RISE_J:
-        assert A["max_storage_J"] <= E_th + MAX_RISE_J[name]
-    assert len(A["storage_J"]) > 100 and "switch_times_s" in A
-    if B["max_storage_J"] > E_th + 5.0:  # where B over-consumes, A consumes less of the store
-        assert A["max_storage_J"] < B["max_storage_J"]
-    for k in RIDE:
-        assert B["ride"][k] <= A["ride"][k] * (1 + 1e-3) and A["ride"][k] < C["ride"][k], k
-    # no chattering: the hysteresis band bounds the switch rate
-    assert A["switches_per_minute"] <= 30.0
+from railsusp_jax.control import SwitchingSettings, switching_system
+from railsusp_jax.metrics import ride_indices, switch_times
+from railsusp_jax.simulate import DiffraxSimulator, simulate, wheelset_inputs
 
 
 def _numpy_rhs(sysm, w_samples, dt):
     """Independent NumPy transcription of the switching loop (for solve_ivp)."""
     A, Bu, E = (np.asarray(v) for v in (sysm.A, sysm.Bu, sysm.E))
     C, Du, D = (np.asarray(v) for v in (sysm.C, sysm.Du, sysm.D))
-    Ko, Kp = np.asarray(sysm.K_o), np.asarray(sysm.K_p)
+    Ko, Kp = np.asarray(sysm.K_o), np.asarray(sysm.K_frugal)
     s = sysm.settings
     o = sysm.base_outputs
     n = A.shape[0]
@@ -94,7 +58,8 @@ def _numpy_rhs(sysm, w_samples, dt):
 def test_agrees_with_solve_ivp(params, short_track, electromechanical):
     sub = 4 if electromechanical else 1
     sysm = switching_system(params, electromechanical=electromechanical)
-    res = jax.jit(lambda s: simulate_switching(s, short_track, params, substeps=sub, rtol=1e-10, atol=1e-12))(sysm)
+    res = jax.jit(lambda s: simulate(s, short_track, substeps=sub,
+                                     simulator=DiffraxSimulator(rtol=1e-10, atol=1e-12)))(sysm)
     w, dt = wheelset_inputs(short_track, params, sub)
     rhs, parts, ts = _numpy_rhs(sysm, w, float(dt))
     Z0 = np.asarray(sysm.initial_state())
@@ -119,14 +84,14 @@ def test_agrees_with_solve_ivp(params, short_track, electromechanical):
 def test_switch_count_bounded_by_hysteresis(params, section1):
     """Between switches the store must travel the band: rate <= max|P| / band."""
     sysm = switching_system(params, electromechanical=False)
-    res = jax.jit(lambda s: simulate_switching(s, section1, params))(sysm)
+    res = jax.jit(lambda s: simulate(s, section1, simulator=DiffraxSimulator(rtol=1e-8, atol=1e-10)))(sysm)
     t, lam, W = (np.asarray(v) for v in (res.t, res["lambda_s"], res["storage_J"]))
     st = switch_times(t, lam)
     Pmax = np.max(np.abs(np.diff(W) / np.diff(t)))
     n_bound = 1 + Pmax * (t[-1] - t[0]) / sysm.settings.hysteresis_J
     assert 1 <= len(st) <= n_bound
     # and with a wider band fewer switches
-    wide = jax.jit(lambda s: simulate_switching(s, section1, params))(
+    wide = jax.jit(lambda s: simulate(s, section1, simulator=DiffraxSimulator(rtol=1e-8, atol=1e-10)))(
         switching_system(params, settings=SwitchingSettings(hysteresis_J=4.0)))
     assert len(switch_times(np.asarray(wide.t), np.asarray(wide["lambda_s"]))) < len(st)
 
@@ -143,9 +108,9 @@ def test_gradients_match_finite_differences(params, short_track):
     on the sample grid (the discrete solution is smooth in the parameters)."""
     def f(th):
         s = SwitchingSettings(E_th=th["E_th"], ramp_time_s=th["ramp"])
-        sysm = switching_system(params, rho_o=jnp.stack([0.01, 0.4, 0.01, th["rho4_o"]]),
-                                rho_p=jnp.stack([0.01, 0.4, 0.01, th["rho4_p"]]), settings=s)
-        res = simulate_switching(sysm, short_track, params, fixed=True)
+        sysm = switching_system(params, weights_o=jnp.stack([0.01, 0.4, 0.01, th["rho4_o"]]),
+                                weights_frugal=jnp.stack([0.01, 0.4, 0.01, th["rho4_p"]]), settings=s)
+        res = simulate(sysm, short_track, simulator=DiffraxSimulator(rtol=1e-8, atol=1e-10, fixed=True))
         return {"W_final": res["storage_J"][-1], "yca": ride_indices(res)["yca"]}
 
     th0 = {"E_th": jnp.asarray(-50.0), "ramp": jnp.asarray(0.5), "rho4_o": jnp.asarray(4e-11),
