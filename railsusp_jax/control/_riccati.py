@@ -12,9 +12,9 @@ which is MATLAB's ``u = -Kx`` gain: with ``u = +Kx`` the loop is unstable.) ``lq
 Forward solve (no host callback; runs and shards on any device): the matrix sign
 function of the Hamiltonian with determinant scaling (one LU per iteration gives both
 the inverse and the determinant; 10 iterations on the vehicle, relative residual
-~2e-13), then one Newton refinement step on the Riccati residual (one Lyapunov solve
-with the closed-loop matrix), which brings it to ~6e-16 (a second step changes
-nothing measurable).
+~2e-13), then Newton refinement steps on the Riccati residual (each one Lyapunov solve
+with the closed-loop matrix) until the relative residual is below 2e-15 (at most 3):
+on the vehicle one step brings it to ~6e-16; ill-conditioned problems take more.
 
 Derivative (``jax.custom_vjp``, implicit differentiation): with A_cl = A - BK
 and cotangent Xbar, solve the adjoint Lyapunov equation
@@ -80,7 +80,7 @@ def _residual(A, B, Q, R, N, X):
     return A.T @ X + X @ A - XBN @ jnp.linalg.solve(R, XBN.T) + Q
 
 
-def _solve_forward(A, B, Q, R, N, refine: int = 1):
+def _solve_forward(A, B, Q, R, N, refine: int = 3, tol: float = 2e-15):
     n = A.shape[0]
     Rinv_Nt = jnp.linalg.solve(R, N.T)
     A0 = A - B @ Rinv_Nt
@@ -100,7 +100,22 @@ def _solve_forward(A, B, Q, R, N, refine: int = 1):
         Res = _sym(_residual(A, B, Q, R, N, X))
         return _sym(X + _solve_sylvester(Acl.T, Acl, -Res))
 
-    return jax.lax.fori_loop(0, refine, newton, X)
+    def rel_residual(X):
+        K = jnp.linalg.solve(R, B.T @ X + N.T)
+        res = jnp.sum(jnp.abs(_residual(A, B, Q, R, N, X)))
+        scale = jnp.maximum(jnp.maximum(jnp.sum(jnp.abs(A.T @ X)), jnp.sum(jnp.abs(Q))), jnp.sum(jnp.abs(K.T @ R @ K)))
+        return res / jnp.maximum(scale, 1e-300)
+
+    def cond(state):
+        k, _, r = state
+        return (k < refine) & (r > tol)
+
+    def body(state):
+        k, X, _ = state
+        X = newton(k, X)
+        return k + 1, X, rel_residual(X)
+
+    return jax.lax.while_loop(cond, body, (0, X, rel_residual(X)))[1]
 
 
 @jax.custom_vjp

@@ -1,4 +1,4 @@
-"""CLI test moved from tests/test_controller.py (the CLI is being rewritten; imports only)."""
+"""`railsusp simulate --controller lqr` and `railsusp sensitivity` JSON contracts."""
 
 import json
 
