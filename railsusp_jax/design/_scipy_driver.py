@@ -81,7 +81,9 @@ class OptimizeResult:
 
 
 class _Evaluator:
-    """Jitted (vector, Jacobian) with a one-entry cache (scipy asks for f, c, grads separately).
+    """Jitted values and Jacobian with a cache per point (scipy asks for f, c and their gradients
+    separately, and evaluates line-search trial points without gradients): a value at a trial
+    point costs one forward pass, the Jacobian is computed only where the solver asks for it.
 
     The objective is divided by its start value inside the solver (SLSQP's first step is
     the raw gradient: unscaled, it jumps by e-folds in log coordinates); values handed
@@ -92,8 +94,10 @@ class _Evaluator:
     def __init__(self, problem: CoDesignProblem, eta, mu, budget):
         self.problem, self.eta, self.mu, self.budget = problem, float(eta), float(mu), float(budget)
         self._jac = jax.jit(lambda x, e, m, b: problem.jacobian(x, e, m, b))
-        self._key, self._val, self._bad = None, None, False
+        self._vec = jax.jit(lambda x, e, m, b: problem.vector(x, e, m, b))
+        self._cache: dict = {}  # key -> [v, J or None, bad]
         self.calls = 0
+        self.jacobians = 0
         # c of the stability constraint at which the loop is unstable (max Re >= 0): its simulation is
         # meaningless (a blow-up, finite or not) and the point is rejected like a NaN
         self._i_stab = 1 + problem.constraint_names().index("stability")
@@ -101,30 +105,62 @@ class _Evaluator:
         self.rejected = 0
         self.scale = 1.0
 
-    def raw(self, x):
-        key = np.asarray(x, dtype=float).tobytes()
-        if key != self._key:
-            v, J = self._jac(jnp.asarray(x, dtype=jnp.float64), self.eta, self.mu, self.budget)
-            v, J = np.array(v), np.array(J)
-            self._bad = not (np.all(np.isfinite(v)) and np.all(np.isfinite(J))) or v[self._i_stab] >= self._c_unstable
-            if self._bad:
-                self.rejected += 1
-                v = np.concatenate([[1e6 * max(abs(v[0]), 1.0) if np.isfinite(v[0]) else 1e12],
-                                    np.full(v.size - 1, 1e3)])
-                J = np.zeros_like(J)
-            self._key, self._val = key, (v, J)
-            self.calls += 1
-        return self._val
+    def _bad(self, v, J=None):
+        finite = np.all(np.isfinite(v)) and (J is None or np.all(np.isfinite(J)))
+        return not finite or v[self._i_stab] >= self._c_unstable
 
-    def __call__(self, x):
-        v, J = self.raw(x)
-        s = np.ones((v.size,))
+    def _reject(self, v):
+        self.rejected += 1
+        return np.concatenate([[1e6 * max(abs(v[0]), 1.0) if np.isfinite(v[0]) else 1e12], np.full(v.size - 1, 1e3)])
+
+    def _entry(self, x, need_jacobian: bool):
+        key = np.asarray(x, dtype=float).tobytes()
+        e = self._cache.get(key)
+        args = (jnp.asarray(x, dtype=jnp.float64), self.eta, self.mu, self.budget)
+        if e is None:
+            if len(self._cache) > 64:
+                self._cache.clear()
+            if need_jacobian:
+                v, J = (np.array(a) for a in self._jac(*args))
+                self.jacobians += 1
+            else:
+                v, J = np.array(self._vec(*args)), None
+            self.calls += 1
+            bad = self._bad(v, J)
+            e = self._cache[key] = [self._reject(v) if bad else v, None if J is None else
+                                    (np.zeros_like(J) if bad else J), bad]
+        elif need_jacobian and e[1] is None:
+            if e[2]:
+                e[1] = np.zeros((e[0].size, np.asarray(x).size))
+            else:
+                v, J = (np.array(a) for a in self._jac(*args))
+                self.jacobians += 1
+                e[1] = J
+        return e
+
+    def value(self, x):
+        return self._entry(x, False)[0]
+
+    def raw(self, x):
+        e = self._entry(x, True)
+        return e[0], e[1]
+
+    def _scales(self, n):
+        s = np.ones((n,))
         s[0] = self.scale
-        return v / s, J / s[:, None]
+        return s
+
+    def scaled_value(self, x):
+        v = self.value(x)
+        return v / self._scales(v.size)
+
+    def scaled_jacobian(self, x):
+        v, J = self.raw(x)
+        return J / self._scales(v.size)[:, None]
 
     def checked(self, x):
         v, J = self.raw(x)
-        if self._bad:
+        if self._entry(x, True)[2]:
             design = self.problem.space.describe(x, self.problem.actuator_model)
             raise FloatingPointError(f"unstable closed loop or non-finite objective/constraint at design {design}")
         return v, J
@@ -177,10 +213,10 @@ def solve(problem: CoDesignProblem, eta=None, mu=None, budget=None, x0=None, met
     ev.scale = max(abs(float(v0[0])), 1e-12)
 
     def record(x, final=False):
-        v, _ = ev.raw(x)
+        v = ev.value(x)
         entry = {"iteration": len(history), "objective": float(v[0]), "max_violation": float(max(0.0, v[1:].max())),
                  "x": [float(t) for t in x], "design": space.describe(x, problem.actuator_model),
-                 "evaluations": ev.calls, "seconds": time.time() - t0}
+                 "evaluations": ev.calls, "jacobians": ev.jacobians, "seconds": time.time() - t0}
         history.append(entry)
         if checkpoint is not None:
             save_json(checkpoint, {"signature": sig, "x": entry["x"], "history": history, "finished": final})
@@ -193,17 +229,17 @@ def solve(problem: CoDesignProblem, eta=None, mu=None, budget=None, x0=None, met
     def cb(intermediate_result):
         record(np.asarray(intermediate_result.x))
 
-    fun = lambda x: ev(x)[0][0]  # noqa: E731
-    jac = lambda x: ev(x)[1][0]  # noqa: E731
+    fun = lambda x: ev.scaled_value(x)[0]  # noqa: E731
+    jac = lambda x: ev.scaled_jacobian(x)[0]  # noqa: E731
     if method == "SLSQP":
-        cons = [{"type": "ineq", "fun": lambda x: -ev(x)[0][1:], "jac": lambda x: -ev(x)[1][1:]}]
+        cons = [{"type": "ineq", "fun": lambda x: -ev.scaled_value(x)[1:], "jac": lambda x: -ev.scaled_jacobian(x)[1:]}]
         res = scipy.optimize.minimize(fun, x0, jac=jac, method="SLSQP", bounds=list(zip(lo, hi)),
                                       constraints=cons, callback=cb, options={"ftol": tol, "maxiter": maxiter})
-        solver_lam = ev.scale * np.asarray(getattr(res, "multipliers", np.full(len(ev(res.x)[0]) - 1, np.nan)),
+        solver_lam = ev.scale * np.asarray(getattr(res, "multipliers", np.full(len(ev.value(res.x)) - 1, np.nan)),
                                            dtype=float)
     elif method == "trust-constr":
-        nlc = scipy.optimize.NonlinearConstraint(lambda x: ev(x)[0][1:], -np.inf, 0.0, jac=lambda x: ev(x)[1][1:],
-                                                 hess=scipy.optimize.BFGS())
+        nlc = scipy.optimize.NonlinearConstraint(lambda x: ev.scaled_value(x)[1:], -np.inf, 0.0,
+                                                 jac=lambda x: ev.scaled_jacobian(x)[1:], hess=scipy.optimize.BFGS())
         res = scipy.optimize.minimize(fun, x0, jac=jac, hess=scipy.optimize.BFGS(), method="trust-constr",
                                       bounds=scipy.optimize.Bounds(lo, hi), constraints=[nlc], callback=cb,
                                       options={"gtol": tol, "xtol": tol, "maxiter": maxiter})
