@@ -1,4 +1,4 @@
-"""CLI test moved from tests/test_electromech.py (the CLI is being rewritten; imports only)."""
+"""`railsusp simulate --actuator electromechanical --json` contract."""
 
 
 def test_cli_json_keys(capsys):

@@ -1,4 +1,4 @@
-"""CLI tests moved from tests/test_spectral.py (the CLI is being rewritten; imports only)."""
+"""`railsusp spectral` JSON contracts (ideal and electromechanical actuator)."""
 
 
 def test_cli_spectral(capsys):
