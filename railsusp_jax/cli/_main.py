@@ -4,6 +4,7 @@ optimize | reproduce``; one module per subcommand."""
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from . import _modes, _optimize, _reproduce, _sensitivity, _simulate, _spectral, _sweep, _track
@@ -25,6 +26,10 @@ def main(argv: list[str] | None = None) -> int:
     enable_compilation_cache()
     try:
         return args.func(args)
+    except BrokenPipeError:  # the reader closed the pipe (e.g. `| head`): stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
     except (ValueError, KeyError, FileNotFoundError) as exc:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
         print(f"railsusp: error: {msg}", file=sys.stderr)
