@@ -83,8 +83,9 @@ def sweep_rho4(model: NumpyModel, rho4s, eta=0.35, mu=0.0):
 
 
 def optimize_rho(model: NumpyModel, eta=0.35, mu=0.0, fd_step=1e-4, maxiter=100):
-    """SLSQP over log(rho1 = rho3, rho4) with rho2 = 0.4 ... the library's `--vary rho` with the scale
-    gauge, W <= 0, by forward finite differences; returns (objective mm/s^2, rho, evaluations)."""
+    """SLSQP over log(rho1 = rho3, rho4) with rho2 = 0.4 subject to W <= 0, gradients by scipy's forward
+    finite differences (step ``fd_step`` in log coordinates); returns (objective mm/s^2, rho, evaluations).
+    (The library's ``--vary rho`` frees rho1 and rho3 separately; a like-for-like row must do the same.)"""
     cache = {}
     count = [0]
 
@@ -99,7 +100,7 @@ def optimize_rho(model: NumpyModel, eta=0.35, mu=0.0, fd_step=1e-4, maxiter=100)
     x0 = np.log([0.01, 4e-11])
     f0 = ev(x0)[0]
     res = scipy.optimize.minimize(
-        lambda x: ev(x)[0] / f0, x0, method="SLSQP", jac="2-point" if False else None,
+        lambda x: ev(x)[0] / f0, x0, method="SLSQP",
         constraints=[{"type": "ineq", "fun": lambda x: -ev(x)[1] / 10.0}],
         bounds=[(np.log(1e-7), np.log(10.0)), (np.log(1e-13), np.log(1e-8))],
         options={"ftol": 1e-10, "maxiter": maxiter, "eps": fd_step})
