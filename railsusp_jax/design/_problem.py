@@ -29,8 +29,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..control import close_loop, lqr_design
-from ..metrics import (DEFAULT_SUBSTEPS, RIDE_KEYS, absmax, electrical_energy, energy, eq17_energy, ride_indices,
-                       rms, stability_measures)
+from ..metrics import (DEFAULT_SUBSTEPS, RIDE_KEYS, actuator_duty, electrical_energy, energy, eq17_energy,
+                       ride_indices, stability_measures)
 from ..model import VehicleParams, active_plant
 from ..simulate import simulate
 from ._space import DesignSpace, parse_vary
@@ -149,12 +149,9 @@ class CoDesignProblem:
             out = ride_indices(sim)
             out["W"] = electrical_energy(sim, mu, self.smooth_width).W
             out["W_exact"] = electrical_energy(sim, mu).W
-            m = sim.mask
-            w = jnp.stack([sim["motor_speed1"], sim["motor_speed2"]], axis=1)
-            i = jnp.stack([sim["i_a1"], sim["i_a2"]], axis=1)
-            out["peak_motor_speed_rpm"] = absmax(w, m) * RPM
-            out["peak_torque"] = absmax(act.torque_constant * i, m)
-            out["rms_torque"] = rms(act.torque_constant * i, m)
+            duty = actuator_duty(sim, act)
+            out["peak_motor_speed_rpm"] = duty.peak_motor_speed * RPM
+            out["peak_torque"], out["rms_torque"] = duty.peak_torque, duty.rms_torque
             return out
         sim = simulate(system, track)
         out = ride_indices(sim)

@@ -62,14 +62,19 @@ def _check_names(names, actuator):
         raise ValueError(f"a parameter is given twice: {names}")
 
 
+def _design(p: VehicleParams, names: tuple, vals):
+    """(values by name, vehicle, LQR weights) of one design point."""
+    d = dict(zip(names, vals))
+    vp = p.replace(**{k: v for k, v in d.items() if k in PARAM_INFO}) if any(k in PARAM_INFO for k in d) else p
+    return d, vp, jnp.stack([d.get(k, K_O_RHO[i]) for i, k in enumerate(RHO)])
+
+
 def _point_fn(p: VehicleParams, track, controller: str, actuator: str, names: tuple, substeps: int):
     """f(values (n_sim,)) -> dict of SI outputs for one simulated design (the one closed-loop path)."""
     keys = RIDE_KEYS + ("secondary_max", "primary_max")
 
     def f(vals):
-        d = dict(zip(names, vals))
-        vp = p.replace(**{k: v for k, v in d.items() if k in PARAM_INFO}) if any(k in PARAM_INFO for k in d) else p
-        rho = jnp.stack([d.get(k, K_O_RHO[i]) for i, k in enumerate(RHO)])
+        d, vp, rho = _design(p, names, vals)
         act = None
         if controller != "passive" and actuator == "electromechanical":
             act = ActuatorParams().replace(**{k: v for k, v in d.items() if k in ACTUATOR_INFO or k == "c_eq"})
@@ -87,9 +92,7 @@ def _stream_fn(p: VehicleParams, track, controller: str, names: tuple):
     (ideal actuator or passive; no trajectories stored)."""
 
     def build(vals):
-        d = dict(zip(names, vals))
-        vp = p.replace(**{k: v for k, v in d.items() if k in PARAM_INFO}) if any(k in PARAM_INFO for k in d) else p
-        rho = jnp.stack([d.get(k, K_O_RHO[i]) for i, k in enumerate(RHO)])
+        d, vp, rho = _design(p, names, vals)
         system, _ = build_system(vp, controller, rho)
         w, dt = wheelset_inputs(track, system)
         return system, w, dt
