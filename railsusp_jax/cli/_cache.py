@@ -3,7 +3,9 @@
 Compiling the Riccati solve and the FOH scan costs seconds, running them
 milliseconds. The CLI stores compiled programs in ``$RAILSUSP_CACHE_DIR``
 (default ``~/.cache/railsusp_jax/jax``) so that a second run of the same shapes
-starts from the cache. ``RAILSUSP_CACHE_DIR=off`` disables it.
+starts from the cache, and exported programs (``railsusp_jax._programs``) in its
+``programs`` folder, so that it does not trace them either. ``RAILSUSP_CACHE_DIR=off``
+disables both.
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ import os
 from pathlib import Path
 
 import jax
+
+from .._programs import enable_program_cache
 
 
 def enable_compilation_cache() -> str | None:
@@ -25,4 +29,5 @@ def enable_compilation_cache() -> str | None:
     jax.config.update("jax_compilation_cache_dir", d)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    enable_program_cache(d)
     return d

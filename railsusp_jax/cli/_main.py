@@ -1,28 +1,34 @@
 """Command-line interface: ``railsusp simulate | modes | track | sensitivity | spectral | sweep |
-optimize | reproduce``; one module per subcommand."""
+optimize | reproduce``; one module per subcommand.
+
+Only the module of the command being run is imported (``railsusp simulate`` does not load
+the optimiser, diffrax or matplotlib); ``railsusp --help`` and :func:`build_parser` with no
+command load them all."""
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import sys
 
-from . import _modes, _optimize, _reproduce, _sensitivity, _simulate, _spectral, _sweep, _track
 from ._cache import enable_compilation_cache
 
-SUBCOMMANDS = (_simulate, _modes, _track, _sensitivity, _spectral, _sweep, _optimize, _reproduce)
+COMMANDS = ("simulate", "modes", "track", "sensitivity", "spectral", "sweep", "optimize", "reproduce")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The ``railsusp`` parser; with a known ``command`` only that subcommand (and its module) is loaded."""
     ap = argparse.ArgumentParser(prog="railsusp", description="Design and simulation of self-powered active lateral secondary suspensions (railsusp_jax).")
     sub = ap.add_subparsers(dest="command", required=True)
-    for mod in SUBCOMMANDS:
-        mod.add_parser(sub)
+    for name in (command,) if command in COMMANDS else COMMANDS:
+        importlib.import_module(f"._{name}", __package__).add_parser(sub)
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser(next((a for a in argv if not a.startswith("-")), None)).parse_args(argv)
     enable_compilation_cache()
     try:
         return args.func(args)

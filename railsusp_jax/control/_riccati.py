@@ -186,7 +186,8 @@ def riccati_diagnostics(A, B, Q, R, N, X) -> dict:
                 "weight_min_eigenvalue": float(wmin), "weight_scale": float(np.max(np.abs(W))),
                 "R_min_eigenvalue": rmin, "finite": False}
     K = np.linalg.solve(R, B.T @ X + N.T)
-    res = np.asarray(_residual(A, B, Q, R, N, X))
+    XBN = X @ B + N
+    res = A.T @ X + X @ A - XBN @ np.linalg.solve(R, XBN.T) + Q  # in numpy: no dispatch of small jax ops
     scale = max(np.linalg.norm(A.T @ X, 1), np.linalg.norm(Q, 1), np.linalg.norm(K.T @ R @ K, 1), 1e-300)
     return {
         "residual": float(np.linalg.norm(res, 1) / scale),

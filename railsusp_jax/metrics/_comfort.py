@@ -22,8 +22,11 @@ Components are the FFT bins of the record (b = 2 |Y_k| / N).
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
+
+from .._programs import Program
 
 WD_F1, WD_F2, WD_F3, WD_F4, WD_Q1, WD_Q4 = 0.4, 100.0, 2.0, 2.0, 1.0 / np.sqrt(2.0), 0.63
 
@@ -49,7 +52,10 @@ def wd_weighted(y, dt):
 
 def continuous_comfort(y, dt, window_s: float = 5.0):
     """CC_y(t): RMS of the W_d-weighted acceleration over consecutive 5 s windows (m/s^2)."""
-    aw = np.asarray(wd_weighted(jnp.asarray(y), dt))
+    return _windowed_rms(np.asarray(wd_weighted(jnp.asarray(y), dt)), dt, window_s)
+
+
+def _windowed_rms(aw, dt, window_s: float = 5.0):
     m = int(round(window_s / float(dt)))
     k = aw.size // m
     if k == 0:
@@ -86,18 +92,27 @@ def sperling_from_psd(f, S):
     return sperling_from_amplitudes(b, f)
 
 
+def _weighted_and_sperling_fn(Y, dt):
+    return wd_weighted(Y, dt), jax.vmap(sperling, in_axes=(1, None))(Y, dt)
+
+
+#: W_d-weighted columns of Y and their Sperling W_z: one compiled program
+_weighted_and_sperling = Program("comfort", _weighted_and_sperling_fn)
+
+
 def comfort_indices(res) -> dict:
     """JSON-ready comfort block for a Simulation (lateral: y_c, y_c1, y_c2)."""
     dt = float(res.dt)
+    keys = (("yc", "yc_dd"), ("yc1", "yc1_dd"), ("yc2", "yc2_dd"))
+    Y = res.valid(np.asarray(res.y)[:, [res.outputs.index(name) for _, name in keys]])
+    aw, wz = (np.asarray(v) for v in _weighted_and_sperling(Y, dt))
     out = {}
-    for key, name in (("yc", "yc_dd"), ("yc1", "yc1_dd"), ("yc2", "yc2_dd")):
-        y = res.valid(res[name])
-        aw = wd_weighted(y, dt)
-        cc = continuous_comfort(y, dt)
-        out[key] = {"wd_rms_m_s2": float(jnp.sqrt(jnp.mean(aw**2))),
+    for j, (key, _) in enumerate(keys):
+        cc = _windowed_rms(aw[:, j], dt)
+        out[key] = {"wd_rms_m_s2": float(np.sqrt(np.mean(aw[:, j] ** 2))),
                     "cc_y_max_m_s2": float(np.max(cc)),
                     "a_yp95_m_s2": float(np.percentile(cc, 95)),
                     "N_y": 6.0 * float(np.percentile(cc, 95)),
-                    "sperling_wz": float(sperling(y, dt))}
+                    "sperling_wz": float(wz[j])}
     out["standard"] = "EN 12299 / ISO 2631-1 W_d (exact, frequency domain); Sperling W_z lateral"
     return out

@@ -5,31 +5,32 @@ Eigenvalues lambda of A (eq 9): frequency |lambda| / 2 pi (Hz), damping ratio
 energy (M_ii |v_i|^2 of the displacement part of the eigenvector) per body.
 
 The linear critical (hunting) speed is the lowest V at which the largest real
-part crosses zero: a scan over speed brackets the first sign change and Brent's
-method refines it.
+part crosses zero: a batched scan over speed brackets the first sign change and
+repeated scans of the bracket refine it.
 """
 
 from __future__ import annotations
 
-from functools import partial
-
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import scipy.optimize
 
+from .._programs import Program
 from ..model import DOF_BODY, DOF_NAMES, NQ, VehicleParams, build_model
 
 
-@partial(jax.jit, static_argnums=1)
-def _a_and_mass(p: VehicleParams, active: bool):
+def _a_and_mass_fn(p: VehicleParams, *, active: bool):
     model = build_model(p)
     A, _, _ = model.state_space(active)
     return A, jnp.diag(model.M)
 
 
+_a_and_mass = Program("a_and_mass", _a_and_mass_fn)
+
+
 def eigen(p: VehicleParams, active: bool = False):
-    A, mdiag = _a_and_mass(p, active)
+    A, mdiag = _a_and_mass(p, active=active)
     lam, vec = np.linalg.eig(np.asarray(A))
     return lam, vec, np.asarray(mdiag)
 
@@ -64,16 +65,38 @@ def max_real_part(p: VehicleParams, speed: float | None = None, active: bool = F
     return float(np.max(lam.real))
 
 
+def _a_over_speeds_fn(p: VehicleParams, speeds, *, active: bool):
+    return jax.vmap(lambda v: build_model(eqx.tree_at(lambda q: q.speed, p, v)).state_space(active)[0])(speeds)
+
+
+_a_over_speeds = Program("a_over_speeds", _a_over_speeds_fn)
+
+
+def _max_real_parts(p: VehicleParams, speeds, active: bool) -> np.ndarray:
+    A = np.asarray(_a_over_speeds(p, np.asarray(speeds, dtype=float), active=active))
+    return np.max(np.linalg.eigvals(A).real, axis=1)
+
+
 def critical_speed(p: VehicleParams, v_min: float = 5.0, v_max: float = 500.0, n_scan: int = 100,
-                   active: bool = False) -> float | None:
-    """Lowest speed (m/s) in [v_min, v_max] where max Re(lambda) crosses 0; None if none."""
+                   active: bool = False, xtol: float = 1e-9) -> float | None:
+    """Lowest speed (m/s) in [v_min, v_max] where max Re(lambda) crosses 0; None if none.
+
+    A batched scan (one compiled call for all speeds, eigenvalues in one LAPACK batch) brackets the
+    first sign change; repeated 16-point scans of the bracket shrink it below ``xtol`` (each by 15x),
+    and the root is the linear interpolation in the last bracket."""
     vs = np.linspace(v_min, v_max, n_scan)
-    f = [max_real_part(p, v, active) for v in vs]
-    for k in range(1, len(vs)):
-        if f[k - 1] < 0 <= f[k]:
-            return float(scipy.optimize.brentq(lambda v: max_real_part(p, v, active), vs[k - 1], vs[k],
-                                               xtol=1e-10, rtol=1e-12))
-    return None
+    f = _max_real_parts(p, vs, active)
+    k = np.flatnonzero((f[:-1] < 0) & (f[1:] >= 0))
+    if k.size == 0:
+        return None
+    lo, hi, f_lo, f_hi = vs[k[0]], vs[k[0] + 1], f[k[0]], f[k[0] + 1]
+    while hi - lo > xtol:
+        v = np.linspace(lo, hi, 16)
+        g = _max_real_parts(p, v, active)
+        g[0], g[-1] = f_lo, f_hi
+        j = int(np.flatnonzero((g[:-1] < 0) & (g[1:] >= 0))[0])
+        lo, hi, f_lo, f_hi = v[j], v[j + 1], g[j], g[j + 1]
+    return float(lo - f_lo * (hi - lo) / (f_hi - f_lo))
 
 
 def modes_report(p: VehicleParams, speed: float | None = None) -> dict:

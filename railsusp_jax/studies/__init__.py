@@ -1,14 +1,25 @@
 """Studies layer: the scenarios of Section VI (A/B/C) as typed cases, batched sweeps (and
 their multi-device / multi-process runs), exact sensitivities, co-design runs with
-baselines and robustness, and the reproduction of the paper's tables and figures."""
+baselines and robustness, and the reproduction of the paper's tables and figures.
+The co-design names load the design layer (scipy.optimize, optax) on first use."""
+
+import importlib as _importlib
 
 from ._batch import (bundled_padded, em_result, em_study, lqr_result, lqr_study, passive_result, passive_study,
                      summarise)
 from ._cases import ACTUATORS, CONTROLLERS, CaseResult, case_json, run_case
-from ._codesign import default_validation, read_result, run as run_codesign, summary_text, write_outputs
 from ._report import SYNTHETIC_NOTE, md_table, save_figure, save_json, synthetic_note, write_csv
 from ._sensitivity import OUTPUT_KEYS, PARAM_KEYS, default_theta, ride_and_energy, sensitivity
 from ._sweep import batched_runner, parse_spec, run_batch, run_sweep
+
+_CODESIGN = {"default_validation": "default_validation", "read_result": "read_result", "run_codesign": "run",
+             "summary_text": "summary_text", "write_outputs": "write_outputs"}
+
+
+def __getattr__(name):
+    if name in _CODESIGN:
+        return getattr(_importlib.import_module("._codesign", __name__), _CODESIGN[name])
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [
     "bundled_padded", "em_result", "em_study", "lqr_result", "lqr_study", "passive_result", "passive_study",

@@ -9,19 +9,20 @@ closed-loop path (:func:`railsusp_jax.control.build_system`) and a compiled run.
 from __future__ import annotations
 
 import dataclasses
-from functools import partial
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..control import K_FRUGAL_RHO, OutputWeights, SwitchingSettings, build_system, switching_system
+from ..control import (K_FRUGAL_RHO, OutputWeights, SwitchingSettings, build_system, check_riccati, lqr_weights,
+                       switching_system)
 from ..metrics import (DEFAULT_SUBSTEPS, RAD_S_TO_RPM, RIDE_UNITS, ActuatorDuty, Deflections, EnergyFlows, RideIndices,
-                       actuator_duty, deflections, electrical_energy, electrical_energy_history, energy,
+                       Works, actuator_duty, deflections, electrical_energy, electrical_energy_history, energy,
                        energy_history, eq14_from_works, equivalent_eta, mechanical_works, ride, storage_report)
+from .._programs import Program
 from ..model import ActuatorParams, VehicleParams
-from ..simulate import DiffraxSimulator, Simulation, simulate
+from ..simulate import Simulation, diffrax_simulator, simulate
 from ..track import Track
 
 CONTROLLERS = ("passive", "lqr", "switching")
@@ -57,30 +58,49 @@ class CaseResult:
     weights_frugal: OutputWeights | None = None
     closed_loop: dict = dataclasses.field(default_factory=dict)
     limits: dict | None = None
+    works: Works | None = None
+    equivalent_eta: float | None = None
 
 
-@partial(jax.jit, static_argnames=("engine",))
-def _passive_run(p, track, engine):
-    return simulate(build_system(p, "passive")[0], track, engine=engine)
+def _passive_case(p, track, *, engine):
+    """One compiled program: the passive run and its ride and deflections."""
+    sim = simulate(build_system(p, "passive")[0], track, engine=engine)
+    return sim, ride(sim), deflections(sim)
 
 
-@partial(jax.jit, static_argnames=("substeps", "engine"))
-def _lqr_run(p, track, weights, actuator, substeps, engine, voltage_limit, current_limit):
+def _lqr_case(p, track, weights, actuator, voltage_limit, current_limit, eta, mu, *, substeps, engine):
+    """One compiled program per case: build the loop (one Riccati solve), run it, and every metric
+    the case reports (ride, deflections, works, energy and its history, actuator duty)."""
     system, sol = build_system(p, "lqr", weights, actuator, voltage_limit=voltage_limit, current_limit=current_limit)
-    A = system.lin.A if hasattr(system, "lin") else system.A
-    simulator = DiffraxSimulator(rtol=1e-8, atol=1e-10) if hasattr(system, "lin") else None
-    sim = simulate(system, track, engine="auto" if simulator is not None else engine, substeps=substeps,
-                   simulator=simulator)
-    return sim, sol, A
+    em = hasattr(system, "lin")
+    A = system.lin.A if em else system.A
+    simulator = diffrax_simulator(rtol=1e-8, atol=1e-10) if em else None
+    sim = simulate(system, track, engine="auto" if em else engine, substeps=substeps, simulator=simulator)
+    out = dict(sim=sim, S=sol.S, A=A, riccati=lqr_weights(sol.plant, sol.weights), ride=ride(sim),
+               deflections=deflections(sim), t=sim.t)
+    if em:
+        works = mechanical_works(sim)
+        elec = electrical_energy(sim, mu)
+        out.update(works=works, energy=eq14_from_works(works.plus, works.minus, eta, mu), electrical=elec,
+                   duty=actuator_duty(sim, actuator), W_t=electrical_energy_history(sim, mu),
+                   equivalent_eta=equivalent_eta(elec.W, works.plus, works.minus, mu))
+    else:
+        out.update(energy=energy(sim, eta, mu), W_t=energy_history(sim, eta, mu))
+    return out
 
 
-@eqx.filter_jit
-def _switching_run(system, track, substeps):
-    return simulate(system, track, substeps=substeps, simulator=DiffraxSimulator(rtol=1e-8, atol=1e-10))
+def _switching_case_run(system, track, *, substeps):
+    sim = simulate(system, track, substeps=substeps, simulator=diffrax_simulator(rtol=1e-8, atol=1e-10))
+    return sim, ride(sim), deflections(sim), sim.t, jnp.all(jnp.isfinite(sim.y))
+
+
+_PASSIVE = Program("passive_case", _passive_case)
+_LQR = Program("lqr_case", _lqr_case)
+_SWITCHING = Program("switching_case", _switching_case_run)
 
 
 def _check_finite(sim: Simulation, what: str) -> None:
-    if not bool(jnp.all(jnp.isfinite(sim.y))):
+    if not np.all(np.isfinite(np.asarray(sim.y))):
         raise FloatingPointError(f"{what} produced non-finite values (unstable loop or solver failure)")
 
 
@@ -101,8 +121,9 @@ def run_case(track: Track, p: VehicleParams, controller: str = "passive", engine
     if controller == "passive":
         if em:
             raise ValueError("--actuator electromechanical needs --controller lqr (or switching)")
-        sim = _passive_run(p, track, engine)
-        return CaseResult("passive", actuator, sim, ride(sim), deflections(sim), float(p.speed), eng)
+        sim, r, d = _PASSIVE(p, track, engine=engine)
+        _check_finite(sim, "the passive simulation")
+        return CaseResult("passive", actuator, sim, r, d, float(p.speed), eng)
     w = OutputWeights.of(rho)
     if controller == "switching":
         return _switching_case(track, p, act, settings, w, OutputWeights.of(rho_frugal) if rho_frugal is not None
@@ -111,43 +132,42 @@ def run_case(track: Track, p: VehicleParams, controller: str = "passive", engine
     if limited and not em:
         raise ValueError("--voltage-limit/--current-limit need --actuator electromechanical")
     sub = (DEFAULT_SUBSTEPS if em else 1) if substeps is None else substeps
-    sim, sol, A_lin = _lqr_run(p, track, w, act, sub, engine, voltage_limit, current_limit)
-    diag = sol.check()  # host-side Riccati diagnostics of the one solve (raises RiccatiError on a bad one)
-    eig = np.linalg.eigvals(np.asarray(A_lin))
+    o = _LQR(p, track, w, act, voltage_limit, current_limit, eta, mu, substeps=sub, engine=engine)
+    sim = o["sim"]
+    # host-side Riccati diagnostics of the one solve (raises RiccatiError on a bad one)
+    diag = check_riccati(*o["riccati"], o["S"])
+    eig = np.linalg.eigvals(np.asarray(o["A"]))
     if np.max(eig.real) >= 0:
         raise ValueError(f"{'electromechanical ' if em else ''}closed loop is unstable (max Re = "
                          f"{np.max(eig.real):.4g} 1/s); check the weights"
                          + (", PI gains and actuator parameters" if em else ""))
     _check_finite(sim, "the closed-loop simulation")
     cl = {"max_real_part": float(np.max(eig.real)), "riccati_residual": diag["residual"]}
-    t = np.asarray(sim.valid(sim.t))
+    t = sim.valid(np.asarray(o["t"]))
+    W_t = sim.valid(np.asarray(o["W_t"]))
     if not em:
-        W_t = np.asarray(sim.valid(energy_history(sim, eta, mu)))
-        return CaseResult("lqr", actuator, sim, ride(sim), deflections(sim), float(p.speed), eng, sub, w, eta, mu,
-                          energy=energy(sim, eta, mu), storage=(t, settings.E_ini + W_t), settings=settings,
-                          closed_loop=cl)
+        return CaseResult("lqr", actuator, sim, o["ride"], o["deflections"], float(p.speed), eng, sub, w, eta, mu,
+                          energy=o["energy"], storage=(t, settings.E_ini + W_t), settings=settings, closed_loop=cl)
     osc = eig[np.abs(eig.imag) > 2 * np.pi * 100]
     cl.update(states=int(eig.size), actuator_modes_hz=sorted({round(float(abs(z.imag)) / (2 * np.pi), 1)
                                                               for z in osc}),
               note="eigenvalues of the unsaturated (linear) loop" if limited else "linear loop")
-    works = mechanical_works(sim)
-    W_t = np.asarray(sim.valid(electrical_energy_history(sim, mu)))
-    return CaseResult("lqr", actuator, sim, ride(sim), deflections(sim), float(p.speed),
-                      "diffrax" if limited else "foh", sub, w, eta, mu,
-                      energy=eq14_from_works(works.plus, works.minus, eta, mu), electrical=electrical_energy(sim, mu),
-                      duty=actuator_duty(sim, act), actuator_params=act, storage=(t, settings.E_ini + W_t),
-                      settings=settings, closed_loop=cl, limits={"voltage_V": voltage_limit, "current_A": current_limit})
+    return CaseResult("lqr", actuator, sim, o["ride"], o["deflections"], float(p.speed),
+                      "diffrax" if limited else "foh", sub, w, eta, mu, energy=o["energy"], electrical=o["electrical"],
+                      duty=o["duty"], actuator_params=act, storage=(t, settings.E_ini + W_t), settings=settings,
+                      closed_loop=cl, limits={"voltage_V": voltage_limit, "current_A": current_limit},
+                      works=o["works"], equivalent_eta=float(o["equivalent_eta"]))
 
 
 def _switching_case(track, p, act, settings, w_o, w_f, substeps) -> CaseResult:
     # the storage is an ODE state (exact quadrature): no substeps needed for the energy; the adaptive
     # solver resolves the 200-300 Hz actuator modes between the 5 ms samples itself
     system = switching_system(p, w_o, w_f, settings, act)
-    sim = _switching_run(system, track, substeps)
-    _check_finite(sim, "the switching simulation")
-    t = np.asarray(sim.t)
-    return CaseResult("switching", "electromechanical" if act is not None else "ideal", sim, ride(sim),
-                      deflections(sim), float(p.speed), "diffrax", substeps, w_o, settings.eta, settings.mu,
+    sim, r, d, t, finite = _SWITCHING(system, track, substeps=substeps)
+    if not bool(finite):
+        raise FloatingPointError("the switching simulation produced non-finite values (unstable loop or solver failure)")
+    t = np.asarray(t)
+    return CaseResult("switching", "electromechanical" if act is not None else "ideal", sim, r, d, float(p.speed), "diffrax", substeps, w_o, settings.eta, settings.mu,
                       actuator_params=act, storage=(t, np.asarray(sim["storage_J"])),
                       blend=np.asarray(sim["lambda_s"]), settings=settings,
                       weights_frugal=OutputWeights.of(K_FRUGAL_RHO if w_f is None else w_f))
@@ -176,7 +196,6 @@ def case_json(r: CaseResult) -> dict:
         d, a = r.duty, r.actuator_params
         out["energy_electrical"] = r.electrical.to_dict()
         out["energy"] = {**r.energy.to_dict(), "note": "eq (14) estimate from f_act and zdot of this run"}
-        works = mechanical_works(r.sim)
         n = float(a.screw_pitch)
         limit_rpm = 3000.0
         out["actuator"] = {
@@ -193,7 +212,7 @@ def case_json(r: CaseResult) -> dict:
             "screw_pitch_m_per_rad": n,
             "screw_pitch_for_speed_limit_m_per_rad": float(d.peak_zdot) / (limit_rpm / RAD_S_TO_RPM),
             "speed_limit_rpm": limit_rpm,
-            "equivalent_eta": float(equivalent_eta(r.electrical.W, works.plus, works.minus, r.mu)),
+            "equivalent_eta": r.equivalent_eta,
             "torque_eq16_rms_Nm": n * float(d.rms_force), "torque_eq16_peak_Nm": n * float(d.peak_force),
         }
         cl = dict(r.closed_loop)
