@@ -1,7 +1,7 @@
 """The numpy/scipy way of doing the project's jobs: what a researcher would write without JAX.
 
 Plant matrices come from the model once (a researcher would have them from their own
-assembly); everything per design is scipy/numpy: ``scipy.linalg.solve_continuous_are``
+assembly); everything per design is scipy/numpy (no JAX call inside the loop): ``scipy.linalg.solve_continuous_are``
 (input scaled to R ~ 1, as the oracle tests do), the exact FOH discretisation by
 ``scipy.linalg.expm``, the recurrence as a Python loop of numpy mat-vecs, ride and eq (14)
 energy from the samples, and ``scipy.optimize.minimize(SLSQP)`` with forward finite
@@ -15,7 +15,6 @@ import scipy.linalg
 import scipy.optimize
 
 import railsusp_jax as rs
-from railsusp_jax.control import lqr_weights
 from railsusp_jax.simulate import wheelset_inputs
 
 
@@ -29,7 +28,14 @@ class NumpyModel:
         w, dt = wheelset_inputs(track, plant)
         self.w, self.dt = np.asarray(w), float(dt)
         self.n = self.A.shape[0]
-        self._weights = lambda rho: [np.asarray(m) for m in lqr_weights(plant, rho)]
+        self.Cr, self.Dr = self.Cx[:3], self.Du[:3]  # ride rows of eq (11)
+
+    def _weights(self, rho):
+        """(A, B, Q, R, N) of eqs (10)-(13), in numpy."""
+        Q1 = np.diag(rho[:3])
+        Q = self.Cr.T @ Q1 @ self.Cr
+        R = self.Dr.T @ Q1 @ self.Dr + rho[3] * np.eye(2)
+        return self.A, self.B, 0.5 * (Q + Q.T), 0.5 * (R + R.T), self.Cr.T @ Q1 @ self.Dr
 
     def gain(self, rho):
         """K for u = -K x from scipy's CARE (inputs scaled so that R ~ 1)."""
@@ -38,8 +44,9 @@ class NumpyModel:
         X = scipy.linalg.solve_continuous_are(A, B * s, Q, R * s * s, s=N * s)
         return np.linalg.solve(R, B.T @ X + N.T)
 
-    def run(self, K):
-        """FOH recurrence as a Python loop; returns (ride dict in m/s^2, A+, A-) like the library."""
+    def run(self, K, strokes: bool = False):
+        """FOH recurrence as a Python loop; returns (ride dict in m/s^2, A+, A-) like the library
+        (and the maximum secondary and primary deflections, m, with ``strokes``)."""
         n, m = self.n, 4
         Acl = self.A - self.B @ K
         blk = np.zeros((n + 2 * m, n + 2 * m))
@@ -65,7 +72,12 @@ class NumpyModel:
         zd = X @ np.asarray(self.Cx[7:9]).T
         P = U * zd
         trap = lambda y: self.dt * (y.sum(axis=0) - 0.5 * (y[0] + y[-1]))  # noqa: E731
-        return ride, float(trap(np.maximum(P, 0)).sum()), float(trap(np.maximum(-P, 0)).sum())
+        out = (ride, float(trap(np.maximum(P, 0)).sum()), float(trap(np.maximum(-P, 0)).sum()))
+        if not strokes:
+            return out
+        zmax = np.max(np.abs(X @ np.asarray(self.Cx[5:7]).T))
+        pmax = np.max(np.abs(X @ np.asarray(self.Cx[9:13]).T + w @ np.asarray(self.Dw[9:13]).T))
+        return out + (float(zmax), float(pmax))
 
     def design(self, rho, eta, mu):
         """(y_ca in m/s^2, W in J) of one design."""
@@ -83,26 +95,29 @@ def sweep_rho4(model: NumpyModel, rho4s, eta=0.35, mu=0.0):
 
 
 def optimize_rho(model: NumpyModel, eta=0.35, mu=0.0, fd_step=1e-4, maxiter=100):
-    """SLSQP over log(rho1 = rho3, rho4) with rho2 = 0.4 subject to W <= 0, gradients by scipy's forward
-    finite differences (step ``fd_step`` in log coordinates); returns (objective mm/s^2, rho, evaluations).
-    (The library's ``--vary rho`` frees rho1 and rho3 separately; a like-for-like row must do the same.)"""
+    """What ``railsusp optimize --vary rho`` does, the scipy way: SLSQP over log(rho1, rho3, rho4) (rho2 = 0.4
+    holds the common scale), minimise y_ca subject to W <= 0 and the strokes (60 mm secondary, 10 mm
+    primary), bounds as the library's, gradients by scipy's forward finite differences (step ``fd_step``
+    in log coordinates). Returns (objective mm/s^2, rho, evaluations)."""
     cache = {}
     count = [0]
 
     def ev(x):
         key = x.tobytes()
         if key not in cache:
-            r13, r4 = np.exp(x)
+            r1, r3, r4 = np.exp(x)
             count[0] += 1
-            cache[key] = model.design((r13, 0.4, r13, r4), eta, mu)
+            ride, Ap, Am, zmax, pmax = model.run(model.gain((r1, 0.4, r3, r4)), strokes=True)
+            W = (1 + eta) * Ap - (1 - mu) * (1 - eta) * Am
+            cache[key] = (ride["yca"], np.array([W / 10.0, zmax / 0.06 - 1.0, pmax / 0.01 - 1.0]))
         return cache[key]
 
-    x0 = np.log([0.01, 4e-11])
+    x0 = np.log([0.01, 0.01, 4e-11])
     f0 = ev(x0)[0]
     res = scipy.optimize.minimize(
         lambda x: ev(x)[0] / f0, x0, method="SLSQP",
-        constraints=[{"type": "ineq", "fun": lambda x: -ev(x)[1] / 10.0}],
-        bounds=[(np.log(1e-7), np.log(10.0)), (np.log(1e-13), np.log(1e-8))],
+        constraints=[{"type": "ineq", "fun": lambda x: -ev(x)[1]}],
+        bounds=[(np.log(1e-7), np.log(10.0)), (np.log(1e-7), np.log(10.0)), (np.log(1e-13), np.log(1e-8))],
         options={"ftol": 1e-10, "maxiter": maxiter, "eps": fd_step})
-    r13, r4 = np.exp(res.x)
-    return 1e3 * ev(res.x)[0], (r13, 0.4, r13, r4), count[0]
+    r1, r3, r4 = np.exp(res.x)
+    return 1e3 * ev(res.x)[0], (r1, 0.4, r3, r4), count[0]

@@ -190,10 +190,13 @@ class DesignSpace:
 
     def describe(self, x, actuator_model: str = "ideal") -> dict:
         """JSON 'design': raw values of rho1..rho4 always, plus the free actuator entries and c_eq."""
-        x = jnp.asarray(x)
-        r = self.rho_of(x)
-        out = {nm: float(r[i]) for i, nm in enumerate(RHO_NAMES)}
+        v = {nm: float(np.exp(xi)) for nm, xi in zip(self.names, np.asarray(x, dtype=float))}
+        r = [v.get(nm, self.rho[i]) for i, nm in enumerate(RHO_NAMES)]
+        if "rho13" in v:
+            r[0] = r[2] = v["rho13"]
+        out = {nm: float(r[i]) for i, nm in enumerate(RHO_NAMES)}  # host arithmetic: no JAX dispatch per call
         if actuator_model == "electromechanical" or self.uses_actuator:
+            x = jnp.asarray(x)
             act = self.actuator_of(x)
             for k, f in ACTUATOR_FIELDS.items():
                 out[k] = float(getattr(act, f))

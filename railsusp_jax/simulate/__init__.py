@@ -6,7 +6,7 @@ import importlib as _importlib
 
 from ._streaming import ride_from_sums, stream_metrics
 from ._engines import (ENGINES, FOHSimulator, SimResult, Simulation, balance_scaling, diffrax_simulator,
-                       foh_discretize, get_simulator, simulate, valid_mask, wheelset_inputs)
+                       foh_discretize, foh_outputs, get_simulator, simulate, valid_mask, wheelset_inputs)
 
 
 def __getattr__(name):
@@ -16,5 +16,5 @@ def __getattr__(name):
 
 
 __all__ = ["ENGINES", "DiffraxSimulator", "FOHSimulator", "SimResult", "Simulation", "balance_scaling",
-           "diffrax_simulator", "foh_discretize", "get_simulator", "simulate", "valid_mask", "wheelset_inputs",
+           "diffrax_simulator", "foh_discretize", "foh_outputs", "get_simulator", "simulate", "valid_mask", "wheelset_inputs",
            "ride_from_sums", "stream_metrics"]

@@ -121,21 +121,80 @@ class Simulation(eqx.Module):
 SimResult = Simulation
 
 
+#: steps per block of the blocked FOH recurrence (see :func:`foh_outputs`)
+FOH_BLOCK = 16
+
+
+def _powers(Phi, m):
+    """[Phi^0, ..., Phi^m] (m + 1, n, n)."""
+    def step(P, _):
+        return Phi @ P, P
+    last, ps = jax.lax.scan(step, jnp.eye(Phi.shape[0], dtype=Phi.dtype), None, length=m)
+    return jnp.concatenate([ps, last[None]])
+
+
+def _block_maps(P, Gd, G1, C, D, m):
+    """Output map of one block of m steps: y_{jm+i} = O_i x_{jm} + sum_q T_{iq} w_{jm+q} (i, q < m).
+
+    With H_r = C Phi^r: T_iq = [q <= i-1] H_{i-1-q} Gd + [1 <= q <= i] H_{i-q} G1 + [q = i] D."""
+    H = jnp.einsum("pn,rnk->rpk", C, P[:m])  # (m, p, n)
+    HGd, HG1 = H @ Gd, H @ G1  # (m, p, k)
+    i, q = jnp.meshgrid(jnp.arange(m), jnp.arange(m), indexing="ij")
+    td = jnp.where(((q <= i - 1))[..., None, None], HGd[jnp.clip(i - 1 - q, 0, m - 1)], 0.0)
+    t1 = jnp.where(((q >= 1) & (q <= i))[..., None, None], HG1[jnp.clip(i - q, 0, m - 1)], 0.0)
+    T = td + t1 + jnp.where((q == i)[..., None, None], D, 0.0)  # (m, m, p, k)
+    p, k = C.shape[0], D.shape[1]
+    return H.reshape(m * p, -1), T.transpose(0, 2, 1, 3).reshape(m * p, m * k)
+
+
+def foh_outputs(Phi, G0, G1, C, D, w, x0, block: int = FOH_BLOCK):
+    """Outputs Y (N+1, p) = C x_k + D w_k of x_{k+1} = Phi x_k + Gamma_0 w_k + Gamma_1 (w_{k+1} - w_k),
+    and the final state x_N.
+
+    Blocked ("lifted") recurrence: a scan over N/m block starts, x_{(j+1)m} = Phi^m x_{jm} +
+    sum_q M_q w_{jm+q}, and every output of a block from its start state and its m inputs in one
+    matrix product (the block's Markov parameters C Phi^r Gamma). Mathematically the same
+    recurrence; the work is matrix-matrix products over all blocks at once and only N/m
+    sequential steps (the step-by-step scan costs ~1 us of loop overhead per sample)."""
+    N1, k = w.shape
+    n, m = Phi.shape[0], block
+    nb = -(-N1 // m)
+    wp = jnp.concatenate([w, jnp.zeros((nb * m + 1 - N1, k), w.dtype)])  # pad: one sample past the last block
+    Gd = G0 - G1
+    P = _powers(Phi, m)
+    # block start recurrence: coefficient of w_{jm+q}, q = 0..m (the next block's first sample too)
+    qs = jnp.arange(m + 1)
+    Md = jnp.where((qs <= m - 1)[:, None, None], P[jnp.clip(m - 1 - qs, 0, m)] @ Gd, 0.0)
+    M1 = jnp.where((qs >= 1)[:, None, None], P[jnp.clip(m - qs, 0, m)] @ G1, 0.0)
+    M = (Md + M1).transpose(1, 0, 2).reshape(n, (m + 1) * k)
+    Wb = wp[: nb * m].reshape(nb, m * k)
+    Wext = jnp.concatenate([Wb, wp[m::m][:nb]], axis=1)  # (nb, (m+1) k)
+    drive = Wext @ M.T  # (nb, n)
+
+    def step(x, g):
+        xn = P[m] @ x + g
+        return xn, x
+
+    _, starts = jax.lax.scan(step, x0, drive)  # starts[j] = x_{jm}
+    O, T = _block_maps(P, Gd, G1, C, D, m)
+    Y = (starts @ O.T + Wb @ T.T).reshape(nb * m, -1)[:N1]
+    # the final state x_N from its block start (state map: C = I, D = 0)
+    jN, iN = (N1 - 1) // m, (N1 - 1) % m
+    Ox, Tx = _block_maps(P, Gd, G1, jnp.eye(n, dtype=Phi.dtype), jnp.zeros((n, k), Phi.dtype), m)
+    x_final = (Ox @ starts[jN] + Tx @ Wb[jN]).reshape(m, n)[iN]
+    return Y, x_final
+
+
 class FOHSimulator(eqx.Module):
-    """Exact FOH discretisation + ``lax.scan`` (linear time-invariant systems)."""
+    """Exact FOH discretisation, run as a blocked recurrence (:func:`foh_outputs`; linear
+    time-invariant systems)."""
+
+    block: int = eqx.field(static=True, default=FOH_BLOCK)
 
     def __call__(self, system: LTISystem, w: jnp.ndarray, dt, x0=None) -> Simulation:
         Phi, G0, G1 = foh_discretize(system.A, system.E, dt)
-        drive = w[:-1] @ (G0 - G1).T + w[1:] @ G1.T  # (N, n)
         x0 = jnp.zeros(system.A.shape[0]) if x0 is None else x0
-
-        def step(x, g):
-            xn = Phi @ x + g
-            return xn, xn
-
-        xf, xs = jax.lax.scan(step, x0, drive)
-        X = jnp.concatenate([x0[None], xs])
-        Y = X @ system.C.T + w @ system.D.T
+        Y, xf = foh_outputs(Phi, G0, G1, system.C, system.D, w, x0, self.block)
         return Simulation(y=Y, x_final=xf, dt=jnp.asarray(dt), outputs=system.outputs)
 
 

@@ -72,10 +72,10 @@ def _lqr_case(p, track, weights, actuator, voltage_limit, current_limit, eta, mu
     """One compiled program per case: build the loop (one Riccati solve), run it, and every metric
     the case reports (ride, deflections, works, energy and its history, actuator duty)."""
     system, sol = build_system(p, "lqr", weights, actuator, voltage_limit=voltage_limit, current_limit=current_limit)
-    em = hasattr(system, "lin")
-    A = system.lin.A if em else system.A
-    simulator = diffrax_simulator(rtol=1e-8, atol=1e-10) if em else None
-    sim = simulate(system, track, engine="auto" if em else engine, substeps=substeps, simulator=simulator)
+    em, limited = actuator is not None, hasattr(system, "lin")  # limited: the saturated (nonlinear) loop
+    A = system.lin.A if limited else system.A
+    simulator = diffrax_simulator(rtol=1e-8, atol=1e-10) if limited else None
+    sim = simulate(system, track, engine="auto" if limited else engine, substeps=substeps, simulator=simulator)
     out = dict(sim=sim, S=sol.S, A=A, riccati=lqr_weights(sol.plant, sol.weights), ride=ride(sim),
                deflections=deflections(sim), t=sim.t)
     if em:

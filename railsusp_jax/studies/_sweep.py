@@ -25,7 +25,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from ..control import K_O_RHO, build_system
 from ..metrics import RIDE_KEYS, eq14_from_works, electrical_from_works
 from ..model import ACTUATOR_INFO, PARAM_INFO, ActuatorParams, VehicleParams
-from ..simulate import ride_from_sums, simulate, stream_metrics, wheelset_inputs
+from ..simulate import simulate
 from ._batch import summarise
 
 ENERGY_PARAMS = ("eta", "mu")
@@ -87,27 +87,6 @@ def _point_fn(p: VehicleParams, track, controller: str, actuator: str, names: tu
     return f
 
 
-def _stream_fn(p: VehicleParams, track, controller: str, names: tuple):
-    """f(values (B, n_sim)) -> dict of (B,) SI outputs: the whole batch in one streaming FOH scan
-    (ideal actuator or passive; no trajectories stored)."""
-
-    def build(vals):
-        d, vp, rho = _design(p, names, vals)
-        system, _ = build_system(vp, controller, rho)
-        w, dt = wheelset_inputs(track, system)
-        return system, w, dt
-
-    def f(vals):
-        systems, w, dt = jax.vmap(build)(vals)
-        m = stream_metrics(systems, w, dt, None if track.n_valid is None else track.n_valid)
-        out = {**ride_from_sums(m["ss"], m["n"]), "secondary_max": m["secondary_max"], "primary_max": m["primary_max"]}
-        if controller != "passive":
-            out.update(A_plus=m["A_plus"], A_minus=m["A_minus"])
-        return out
-
-    return f
-
-
 def batched_runner(p, track, controller, actuator, names, substeps=1, devices=None):
     """jit(vmap(point)) and, for several devices, the sharding of its (chunk, n) input.
 
@@ -115,8 +94,6 @@ def batched_runner(p, track, controller, actuator, names, substeps=1, devices=No
     device's slice of the batch. (Letting the SPMD partitioner split the vmapped
     computation instead was seen to hang here: the matrix exponential's and the Riccati
     solve's data-dependent loops then span devices. With shard_map every loop is local.)"""
-    if actuator != "electromechanical" and (devices is None or len(devices) <= 1):
-        return jax.jit(_stream_fn(p, track, controller, tuple(names))), None
     f_local = jax.vmap(_point_fn(p, track, controller, actuator, tuple(names), substeps))
     sharding = None
     if devices is not None and len(devices) > 1:
