@@ -26,7 +26,7 @@ from pathlib import Path
 
 import equinox as eqx
 import jax
-import jax.numpy as jnp
+import numpy as np
 
 from ._fileio import atomic_write
 
@@ -104,13 +104,18 @@ class Program:
 
     def __call__(self, *args, **static):
         leaves, treedef = jax.tree_util.tree_flatten(args)
-        leaves = [jnp.asarray(v) for v in leaves]
-        avals = tuple((tuple(v.shape), str(v.dtype)) for v in leaves)
-        key = hashlib.sha256(repr((self.name, _source_hash(), str(treedef), avals,
-                                   sorted(static.items()))).encode()).hexdigest()[:32]
-        entry = self._memo.get(key)
+        leaves = [v if isinstance(v, (jax.Array, np.ndarray)) else np.asarray(v) for v in leaves]
+        avals = tuple((v.shape, v.dtype) for v in leaves)
+        memo_key = (treedef, avals, tuple(sorted(static.items())))
+        try:
+            hash(memo_key)
+        except TypeError:  # unhashable static data (e.g. a dict in a static field): key by its text
+            memo_key = repr((str(treedef), avals, sorted(static.items())))
+        entry = self._memo.get(memo_key)
         if entry is None:
-            entry = self._memo[key] = self._load_or_build(key, leaves, treedef, static)
+            key = hashlib.sha256(repr((self.name, _source_hash(), str(treedef), [(s, str(d)) for s, d in avals],
+                                       sorted(static.items()))).encode()).hexdigest()[:32]
+            entry = self._memo[memo_key] = self._load_or_build(key, leaves, treedef, static)
         call, out_tree, skel = entry
         return _decode(jax.tree_util.tree_unflatten(out_tree, call(*leaves)), skel)
 

@@ -53,7 +53,7 @@ def _auglag(problem: CoDesignProblem, eta, mu, budget, x0, checkpoint, resume, p
     r = solve_al_stepwise(fun, jnp.asarray(space.x0() if x0 is None else x0), lo, hi, outer=outer, state=state,
                           start=start, on_step=on_step)
     x = np.asarray(r["x"])
-    v, J = jax.jit(lambda z: problem.jacobian(z, eta, mu, budget))(jnp.asarray(x))
+    v, J = problem.compiled_jacobian(x, eta, mu, budget)
     out = finish(problem, x, np.asarray(v), np.asarray(J), eta, mu, budget)
     out = out.replace(method="auglag", success=out.max_violation < 1e-6, message="fixed outer iterations",
                       iterations=len(history), solver_multipliers=np.asarray(r["multipliers"]), history=history)

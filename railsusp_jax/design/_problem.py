@@ -28,6 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._programs import Program
 from ..control import close_loop, lqr_design
 from ..metrics import (DEFAULT_SUBSTEPS, RIDE_KEYS, actuator_duty, electrical_energy, energy, eq17_energy,
                        ride_indices, stability_measures)
@@ -95,6 +96,8 @@ class CoDesignProblem:
     def __post_init__(self):
         tracks = (self.tracks,) if hasattr(self.tracks, "lateral") else tuple(self.tracks)
         object.__setattr__(self, "tracks", tracks)
+        if tracks and isinstance(tracks[0], str):  # the hashable skeleton of _split (names only)
+            return
         if self.p is None:
             object.__setattr__(self, "p", VehicleParams())
         if not isinstance(self.space, DesignSpace):
@@ -118,6 +121,34 @@ class CoDesignProblem:
 
     def replace(self, **changes) -> "CoDesignProblem":
         return dataclasses.replace(self, **changes)
+
+    # ------------------------------------------------------------------ compiled entry points
+    def parts(self):
+        """(arrays, shape): the pytree part (tracks, vehicle, actuator) and the hashable rest, so that a
+        compiled program can take the problem as arguments; :meth:`from_parts` inverts it."""
+        shape = dataclasses.replace(self, tracks=tuple(t.name for t in self.tracks), p=None,
+                                    space=dataclasses.replace(self.space, actuator=None))
+        return (self.tracks, self.p, self.space.actuator), shape
+
+    @staticmethod
+    def from_parts(arrays, shape: "CoDesignProblem") -> "CoDesignProblem":
+        tracks, p, act = arrays
+        return dataclasses.replace(shape, tracks=tracks, p=p, space=dataclasses.replace(shape.space, actuator=act))
+
+    def compiled_vector(self, x, eta=None, mu=None, budget=None):
+        """:meth:`vector` as one compiled program (disk-cached from the CLI)."""
+        dyn, shape = self.parts()
+        return _VECTOR(dyn, jnp.asarray(x, dtype=jnp.float64), *self._defaults(eta, mu, budget), shape=shape)
+
+    def compiled_jacobian(self, x, eta=None, mu=None, budget=None):
+        """:meth:`jacobian` (value and Jacobian of [objective, c]) as one compiled program."""
+        dyn, shape = self.parts()
+        return _JACOBIAN(dyn, jnp.asarray(x, dtype=jnp.float64), *self._defaults(eta, mu, budget), shape=shape)
+
+    def compiled_measures(self, x, eta=None, mu=None):
+        dyn, shape = self.parts()
+        eta, mu, _ = self._defaults(eta, mu, None)
+        return _MEASURES(dyn, jnp.asarray(x, dtype=jnp.float64), eta, mu, shape=shape)
 
     def _defaults(self, eta, mu, budget):
         return (self.eta if eta is None else eta, self.mu if mu is None else mu,
@@ -212,7 +243,7 @@ class CoDesignProblem:
 
     def report(self, x, eta=None, mu=None, budget=None, measures=None) -> dict:
         """JSON-ready per-track values in the paper's units."""
-        m = jax.jit(lambda z: self.measures(z, eta, mu))(jnp.asarray(x)) if measures is None else measures
+        m = self.compiled_measures(x, eta, mu) if measures is None else measures
         obj, c = self.from_measures(m, budget)
         tracks = {}
         for j, name in enumerate(self.track_names):
@@ -229,6 +260,12 @@ class CoDesignProblem:
                 "per_track": tracks, "spectral_abscissa": float(m["abscissa"]),
                 "min_damping_ratio": float(m["min_damping"])}
 
+
+_VECTOR = Program("codesign_vector", lambda dyn, x, eta, mu, budget, *, shape:
+                  CoDesignProblem.from_parts(dyn, shape).vector(x, eta, mu, budget))
+_JACOBIAN = Program("codesign_jacobian", lambda dyn, x, eta, mu, budget, *, shape:
+                    CoDesignProblem.from_parts(dyn, shape).jacobian(x, eta, mu, budget))
+_MEASURES = Program("codesign_measures", lambda dyn, x, eta, mu, *, shape: CoDesignProblem.from_parts(dyn, shape).measures(x, eta, mu))
 
 #: the name used before the library redesign
 Problem = CoDesignProblem

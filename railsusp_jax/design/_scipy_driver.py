@@ -81,9 +81,10 @@ class OptimizeResult:
 
 
 class _Evaluator:
-    """Jitted values and Jacobian with a cache per point (scipy asks for f, c and their gradients
-    separately, and evaluates line-search trial points without gradients): a value at a trial
-    point costs one forward pass, the Jacobian is computed only where the solver asks for it.
+    """Compiled values and Jacobian with a cache per point (scipy asks for f, c and their gradients
+    separately): while the solver asks for the Jacobian at most points it evaluates (SLSQP), a
+    new point gets value and Jacobian in one call; when it starts evaluating trial points
+    without gradients (line searches), new points get a value-only pass.
 
     The objective is divided by its start value inside the solver (SLSQP's first step is
     the raw gradient: unscaled, it jumps by e-folds in log coordinates); values handed
@@ -93,9 +94,9 @@ class _Evaluator:
 
     def __init__(self, problem: CoDesignProblem, eta, mu, budget):
         self.problem, self.eta, self.mu, self.budget = problem, float(eta), float(mu), float(budget)
-        self._jac = jax.jit(lambda x, e, m, b: problem.jacobian(x, e, m, b))
-        self._vec = jax.jit(lambda x, e, m, b: problem.vector(x, e, m, b))
-        self._cache: dict = {}  # key -> [v, J or None, bad]
+        self._jac, self._vec = problem.compiled_jacobian, problem.compiled_vector
+        self._cache: dict = {}  # key -> [v, J or None, bad, Jacobian asked for]
+        self._points: list = []
         self.calls = 0
         self.jacobians = 0
         # c of the stability constraint at which the loop is unstable (max Re >= 0): its simulation is
@@ -116,19 +117,22 @@ class _Evaluator:
     def _entry(self, x, need_jacobian: bool):
         key = np.asarray(x, dtype=float).tobytes()
         e = self._cache.get(key)
-        args = (jnp.asarray(x, dtype=jnp.float64), self.eta, self.mu, self.budget)
+        args = (np.asarray(x, dtype=float), self.eta, self.mu, self.budget)
         if e is None:
             if len(self._cache) > 64:
                 self._cache.clear()
-            if need_jacobian:
+            # SLSQP asks for the Jacobian at (almost) every point it evaluates: while that holds, the
+            # value and the Jacobian come from one call (the Jacobian pass yields the value anyway)
+            if need_jacobian or self._jacobian_rate > 0.5:
                 v, J = (np.array(a) for a in self._jac(*args))
                 self.jacobians += 1
             else:
                 v, J = np.array(self._vec(*args)), None
             self.calls += 1
+            self._points.append(key)
             bad = self._bad(v, J)
             e = self._cache[key] = [self._reject(v) if bad else v, None if J is None else
-                                    (np.zeros_like(J) if bad else J), bad]
+                                    (np.zeros_like(J) if bad else J), bad, need_jacobian]
         elif need_jacobian and e[1] is None:
             if e[2]:
                 e[1] = np.zeros((e[0].size, np.asarray(x).size))
@@ -136,7 +140,15 @@ class _Evaluator:
                 v, J = (np.array(a) for a in self._jac(*args))
                 self.jacobians += 1
                 e[1] = J
+        if need_jacobian:
+            e[3] = True
         return e
+
+    @property
+    def _jacobian_rate(self) -> float:
+        """Share of the last 8 evaluated points at which the solver asked for the Jacobian."""
+        recent = [self._cache[k][3] for k in self._points[-8:] if k in self._cache]
+        return 1.0 if not recent else sum(recent) / len(recent)
 
     def value(self, x):
         return self._entry(x, False)[0]

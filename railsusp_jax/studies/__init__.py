@@ -5,7 +5,8 @@ The co-design names load the design layer (scipy.optimize, optax) on first use."
 
 import importlib as _importlib
 
-from ._batch import (bundled_padded, em_result, em_study, lqr_result, lqr_study, passive_result, passive_study,
+from ._batch import (bundled_padded, em_result, em_study, lqr_result, lqr_study, passive_result, passive_studies,
+                     passive_study,
                      summarise)
 from ._cases import ACTUATORS, CONTROLLERS, CaseResult, case_json, run_case
 from ._report import SYNTHETIC_NOTE, md_table, save_figure, save_json, synthetic_note, write_csv
@@ -22,7 +23,7 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [
-    "bundled_padded", "em_result", "em_study", "lqr_result", "lqr_study", "passive_result", "passive_study",
+    "bundled_padded", "em_result", "em_study", "lqr_result", "lqr_study", "passive_result", "passive_studies", "passive_study",
     "summarise", "ACTUATORS", "CONTROLLERS", "CaseResult", "case_json", "run_case",
     "default_validation", "read_result", "run_codesign", "summary_text", "write_outputs",
     "SYNTHETIC_NOTE", "md_table", "save_figure", "save_json", "synthetic_note", "write_csv",

@@ -17,6 +17,7 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
+from .._programs import Program
 from ..control import build_system
 from ..metrics import DEFAULT_SUBSTEPS, actuator_duty, electrical_works, mechanical_works, ride_indices
 from ..model import ActuatorParams, VehicleParams
@@ -58,16 +59,35 @@ def summarise(sim: Simulation, actuator: ActuatorParams | None = None) -> dict:
     return out
 
 
+def _study(p, track, rho, act, *, controller, substeps):
+    system, _ = build_system(p, controller, rho, act)
+    return summarise(simulate(system, track, substeps=substeps), act)
+
+
+#: run and summary in one compiled program (disk-cached from the CLI)
+_STUDY = Program("study", _study)
+
+
 def passive_study(p, track) -> dict:
-    return summarise(passive_result(p, track))
+    """:func:`summarise` of the passive run."""
+    return _STUDY(p, track, None, None, controller="passive", substeps=1)
+
+
+_PASSIVE_STUDIES = Program("passive_studies", lambda p, tracks: [
+    summarise(simulate(build_system(p, "passive")[0], t)) for t in tracks])
+
+
+def passive_studies(p, tracks) -> list[dict]:
+    """:func:`passive_study` of several tracks in one compiled program."""
+    return _PASSIVE_STUDIES(p, tuple(tracks))
 
 
 def lqr_study(p, track, rho) -> dict:
-    return summarise(lqr_result(p, track, jnp.asarray(rho)))
+    return _STUDY(p, track, jnp.asarray(rho, dtype=jnp.float64), None, controller="lqr", substeps=1)
 
 
 def em_study(p, act, track, rho, substeps: int = DEFAULT_SUBSTEPS) -> dict:
-    return summarise(em_result(p, act, track, jnp.asarray(rho), substeps=substeps), act)
+    return _STUDY(p, track, jnp.asarray(rho, dtype=jnp.float64), act, controller="lqr", substeps=substeps)
 
 
 _PADDED: dict = {}

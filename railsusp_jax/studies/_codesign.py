@@ -17,18 +17,32 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ..design import LEGACY_KEYS, METHODS, CoDesignProblem, DesignSpace, Limits, optimize, parse_bounds, parse_objective, parse_vary
 from ..metrics import RIDE_KEYS
 from ..model import VehicleParams
 from ..track import BUNDLED
-from ._batch import passive_study
+from .._programs import Program
+from ..control import build_system
+from ..simulate import simulate
+from ._batch import summarise
 from ._report import SYNTHETIC_NOTE, atomic_write_text, save_json, save_figure
 
 
-def _passive(p, track):
-    s = passive_study(p, track)
-    return {k: float(s[k]) * 1e3 for k in RIDE_KEYS}
+def _summary(arrays, x_opt, x_paper, eta, mu, *, shape):
+    prob = CoDesignProblem.from_parts(arrays, shape)
+    passive = [summarise(simulate(build_system(prob.p, "passive")[0], t)) for t in prob.tracks]
+    return prob.measures(x_opt, eta, mu), prob.measures(x_paper, eta, mu), passive
+
+
+#: the optimum, the paper's design and the passive vehicle on every track: one compiled program
+_SUMMARY = Program("codesign_summary", _summary)
+
+
+def _per_track(m: dict, idx: slice) -> dict:
+    m = {k: np.asarray(v) for k, v in m.items()}  # host slices: no JAX dispatch
+    return {k: (v if v.ndim == 0 else v[idx]) for k, v in m.items()}
 
 
 def run(tracks, p: VehicleParams | None = None, actuator_model="ideal", eta=0.35, mu=0.0, vary="rho",
@@ -52,14 +66,20 @@ def run(tracks, p: VehicleParams | None = None, actuator_model="ideal", eta=0.35
                  strict=strict)
     seconds = time.time() - t0
 
-    # the paper's design (the start point: K_o, Table VI) on the same problem
+    # the paper's design (the start point: K_o, Table VI) on the same problem; the optimum and the paper's
+    # design on the training and validation tracks in one compiled program, the passive rides in another
     x_paper = space.x0()
-    rep_opt = problem.report(r.x, eta, mu, budget)
-    rep_paper = problem.report(x_paper, eta, mu, budget)
+    validate = [] if validate is None else list(validate)
+    nt = len(tracks)
+    arrays, shape = problem.replace(tracks=tuple(tracks) + tuple(validate)).parts()
+    m_opt, m_pap, pas = _SUMMARY(arrays, np.asarray(r.x), np.asarray(x_paper), eta, mu, shape=shape)
+    passive = {t.name: {k: float(s[k]) * 1e3 for k in RIDE_KEYS} for t, s in zip(tuple(tracks) + tuple(validate), pas)}
+    rep_opt = problem.report(r.x, eta, mu, budget, measures=_per_track(m_opt, slice(0, nt)))
+    rep_paper = problem.report(x_paper, eta, mu, budget, measures=_per_track(m_pap, slice(0, nt)))
     per_track = {}
     for t in tracks:
         o, pp = rep_opt["per_track"][t.name], rep_paper["per_track"][t.name]
-        pas = _passive(p, t)
+        pas = passive[t.name]
         o["improvement_over_passive_pct"] = {k: 100 * (1 - o["ride"][k] / pas[k]) for k in RIDE_KEYS}
         o["improvement_over_paper_pct"] = {k: 100 * (1 - o["ride"][k] / pp["ride"][k]) for k in RIDE_KEYS}
         o["passive_ride"] = pas
@@ -86,18 +106,16 @@ def run(tracks, p: VehicleParams | None = None, actuator_model="ideal", eta=0.35
         "history": [{k: v for k, v in h.items() if k != "x"} for h in r.history],
         "x": [float(v) for v in r.x],
     }
-    if validate is None:
-        validate = []
     if validate:
         vprob = problem.replace(tracks=tuple(validate))
-        v_opt = vprob.report(r.x, eta, mu, budget)
-        v_pap = vprob.report(x_paper, eta, mu, budget)
+        v_opt = vprob.report(r.x, eta, mu, budget, measures=_per_track(m_opt, slice(nt, None)))
+        v_pap = vprob.report(x_paper, eta, mu, budget, measures=_per_track(m_pap, slice(nt, None)))
         res["robustness"] = {}
         for t in validate:
             o = v_opt["per_track"][t.name]
             o["paper_design"] = v_pap["per_track"][t.name]
             o["self_powered"] = o["W_J"] <= 0.0
-            o["improvement_over_passive_pct"] = 100 * (1 - o["ride"]["yca"] / _passive(p, t)["yca"])
+            o["improvement_over_passive_pct"] = 100 * (1 - o["ride"]["yca"] / passive[t.name]["yca"])
             o["synthetic"] = bool(getattr(t, "synthetic", False))
             res["robustness"][t.name] = o
     if any(getattr(t, "synthetic", False) for t in list(tracks) + list(validate)):

@@ -22,6 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from .._programs import Program
 from ..control import K_O_RHO, build_system
 from ..metrics import RIDE_KEYS, eq14_from_works, electrical_from_works
 from ..model import ACTUATOR_INFO, PARAM_INFO, ActuatorParams, VehicleParams
@@ -87,6 +88,14 @@ def _point_fn(p: VehicleParams, track, controller: str, actuator: str, names: tu
     return f
 
 
+def _batch_points(p, track, vals, *, controller, actuator, names, substeps):
+    return jax.vmap(_point_fn(p, track, controller, actuator, names, substeps))(vals)
+
+
+#: one compiled (and, from the CLI, disk-cached) program per sweep shape
+_BATCH = Program("sweep_batch", _batch_points)
+
+
 def batched_runner(p, track, controller, actuator, names, substeps=1, devices=None):
     """jit(vmap(point)) and, for several devices, the sharding of its (chunk, n) input.
 
@@ -94,6 +103,9 @@ def batched_runner(p, track, controller, actuator, names, substeps=1, devices=No
     device's slice of the batch. (Letting the SPMD partitioner split the vmapped
     computation instead was seen to hang here: the matrix exponential's and the Riccati
     solve's data-dependent loops then span devices. With shard_map every loop is local.)"""
+    if devices is None or len(devices) <= 1:
+        return (lambda vals: _BATCH(p, track, vals, controller=controller, actuator=actuator, names=tuple(names),
+                                    substeps=substeps)), None
     f_local = jax.vmap(_point_fn(p, track, controller, actuator, tuple(names), substeps))
     sharding = None
     if devices is not None and len(devices) > 1:
