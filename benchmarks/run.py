@@ -1,41 +1,56 @@
-"""Benchmark suite (not part of the tests): times and ratios against scipy/numpy baselines, same run.
+"""Benchmarks (not part of the tests): the jobs users run, timed against the numpy/scipy way, same run.
 
-    .venv/bin/python benchmarks/run.py [--out benchmarks/results.json] [--repeat 5]
+    .venv/bin/python benchmarks/run.py [--out benchmarks/results.json] [--repeat 3] [--skip-codesign]
 
-Reported (section1, 10,001 samples, 34-state LQR closed loop unless noted):
-- one simulation (after compile) vs scipy.signal.lsim and vs a plain numpy FOH loop (same Phi, Gamma);
-- value_and_grad of (y_ca, W) w.r.t. rho vs the forward run (Riccati solve + simulation);
-- an eta x mu grid of 2,500 points from one trajectory;
-- 64 LQR designs: vmap batch vs a loop of single jitted runs (per design);
-- the 46-state electromechanical loop (4 substeps);
-- compile times.
+Every row is a ratio against ``benchmarks/numpy_reference.py`` (scipy CARE + numpy FOH loop +
+scipy SLSQP with finite differences) measured in the same run on the same machine. CLI rows
+run the installed ``railsusp`` in a fresh process: "cold" with an empty cache folder
+(tracing and XLA compilation included), "warm" with the cache the cold run left.
+
+Rows
+1. sweep: ``railsusp sweep rho4=1e-11:1e-10:256 --track section1 --controller lqr --json`` vs the
+   numpy loop over the same 256 designs; plus the in-process cost per design in a batch against
+   the flop bound (flops of one design / the machine's measured dense matmul rate).
+2. Riccati solve at 34 states (the vehicle with N) and 46 states vs ``scipy.linalg.solve_continuous_are``.
+3. ``railsusp optimize --tracks section1 --eta 0.35 --mu 0 --vary rho`` vs scipy SLSQP with forward
+   finite differences around the numpy model (start-up included on both sides); cost per SLSQP
+   iteration vs one value_and_grad of the objective.
+4. electromechanical co-design on the three tracks (rho13, rho4, k_t, n, r_arm): wall time, KKT.
+5. ``railsusp simulate --track section1 --controller lqr --json`` and ``railsusp modes --json``: cold, warm.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-import scipy.signal
+import scipy.linalg
 
 import railsusp_jax as rs
-from railsusp_jax.control import K_O_RHO, close_loop, lqr_design
-from railsusp_jax.metrics import actuator_signals, energy, energy_grid, mechanical_works, ride, trapezoid
-from railsusp_jax.model import ActuatorParams, eq14_power_parts
-from railsusp_jax.simulate import foh_discretize, simulate, wheelset_inputs
-from railsusp_jax.studies import em_result, save_json
+from railsusp_jax.control import K_O_RHO, care, close_loop, lqr_design, lqr_weights
+from railsusp_jax.design import CoDesignProblem
+from railsusp_jax.metrics import ride_indices
+from railsusp_jax.model import active_plant
+from railsusp_jax.simulate import FOH_BLOCK, simulate
+from railsusp_jax.studies import save_json
 
-
-def full_power_W(sim, eta, mu):
-    """Eq (14) W integrated from the full power signal (the baseline the works identity replaces)."""
-    U, zd = actuator_signals(sim)
-    pos, neg = eq14_power_parts(U * zd, eta, mu)
-    return jnp.sum(trapezoid(pos, sim.dt, sim.mask)) + jnp.sum(trapezoid(neg, sim.dt, sim.mask))
+HERE = Path(__file__).resolve().parent
+SWEEP = ["sweep", "rho4=1e-11:1e-10:256", "--track", "section1", "--controller", "lqr", "--json"]
+OPTIMIZE = ["optimize", "--tracks", "section1", "--eta", "0.35", "--mu", "0", "--vary", "rho", "--json"]
+EM_CODESIGN = ["optimize", "--tracks", "section1,section2,section3", "--actuator", "electromechanical", "--eta", "0.35",
+               "--mu", "0.15", "--vary", "rho13,rho4,k_t,n,r_arm", "--validate", "none", "--json"]
+SIMULATE = ["simulate", "--track", "section1", "--controller", "lqr", "--json"]
+MODES = ["modes", "--json"]
 
 
 def best(f, repeat):
@@ -47,111 +62,219 @@ def best(f, repeat):
     return min(ts)
 
 
-def timed_compile(f):
+def cli(args, cache, repeat=1):
+    """(best wall seconds, parsed JSON) of ``railsusp ARGS`` in a fresh process."""
+    exe = shutil.which("railsusp") or f"{sys.executable} -m railsusp_jax.cli"
+    env = {**os.environ, "RAILSUSP_CACHE_DIR": str(cache)}
+    ts, out = [], None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        r = subprocess.run(exe.split() + list(args), capture_output=True, text=True, env=env)
+        ts.append(time.perf_counter() - t0)
+        if r.returncode != 0:
+            raise RuntimeError(f"railsusp {' '.join(args)} failed: {r.stderr[-2000:]}")
+        out = json.loads(r.stdout)
+    return min(ts), out
+
+
+def numpy_job(code: str) -> dict:
+    """Run a numpy_reference job in a fresh process; it prints a JSON line with its timings."""
     t0 = time.perf_counter()
-    jax.block_until_ready(f())
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=HERE)
+    if r.returncode != 0:
+        raise RuntimeError(r.stderr[-2000:])
+    d = json.loads(r.stdout.strip().splitlines()[-1])
+    d["process_s"] = time.perf_counter() - t0
+    return d
+
+
+NP_PRELUDE = """
+import json, time
+t_start = time.perf_counter()
+import numpy as np, scipy.linalg, scipy.optimize
+t_import = time.perf_counter() - t_start
+import railsusp_jax as rs
+from numpy_reference import NumpyModel, sweep_rho4, optimize_rho
+t0 = time.perf_counter()
+m = NumpyModel(rs.VehicleParams(), rs.bundled_track("section1"))
+t_model = time.perf_counter() - t0  # plant assembly (here through the library; not counted below)
+"""
+
+
+def matmul_rate(n=2000, repeat=3) -> float:
+    """Dense float64 matmul rate of this machine (flop/s), numpy/BLAS, all cores: the roofline used below."""
+    a = np.random.default_rng(0).standard_normal((n, n))
+    t = min(_timed(lambda: a @ a) for _ in range(repeat))
+    return 2 * n**3 / t
+
+
+def _timed(f):
+    t0 = time.perf_counter()
+    f()
     return time.perf_counter() - t0
+
+
+def design_flops(n=34, m_in=4, p=15, N=10001, block=FOH_BLOCK, sign_iters=10, sylvester=2) -> dict:
+    """Flops of one LQR design of the sweep (counted, not measured).
+
+    Riccati: sign iterations on the 2n Hamiltonian (LU 2/3 (2n)^3 + inverse 2 (2n)^3 each), the
+    least-squares QR (2 (4n)(2n)^2), Newton refinement by Sylvester solves (two real Schur forms
+    ~25 n^3 and the triangular solve ~2 n^3 each). FOH: expm of the (n + 2 m) block (~16 products),
+    the blocked recurrence (powers, Markov parameters, block drives, N/block steps, outputs).
+    ``sign_iters`` is the observed count for the vehicle (determinant scaling, tol 1e-13)."""
+    n2 = 2 * n
+    riccati = sign_iters * (2 / 3 + 2) * n2**3 + 2 * (2 * n2) * n2**2 + sylvester * 52 * n**3
+    nb = -(-N // block)
+    e = n + 2 * m_in
+    foh = (16 * 2 * e**3 + block * 2 * n**3 + block * 2 * p * n * n + 2 * block * p * n * 2 * m_in
+           + nb * 2 * (block + 1) * m_in * n + nb * 2 * n * n + nb * 2 * (n + block * m_in) * block * p)
+    return {"riccati": riccati, "foh": foh, "total": riccati + foh}
+
+
+def riccati_rows(repeat) -> dict:
+    p = rs.VehicleParams()
+    plant = active_plant(p)
+    A, B, Q, R, N = (np.asarray(v) for v in lqr_weights(plant, K_O_RHO))
+    rows = {}
+    # 46 states: the vehicle with the two electromechanical actuators' states appended (the
+    # loop's A as plant, the actuator force demands as inputs, same weights on the ride rows)
+    em = close_loop(p, lqr_design(p, K_O_RHO), rs.ActuatorParams())
+    A46 = np.asarray(em.A)
+    B46 = np.zeros((46, 2))
+    B46[:34] = B
+    Q46 = np.zeros((46, 46))
+    Q46[:34, :34] = Q
+    N46 = np.zeros((46, 2))
+    N46[:34] = N
+    for label, (a, b, q, r, nn) in {"34": (A, B, Q, R, N), "46": (A46, B46, Q46, R, N46)}.items():
+        f = jax.jit(care)
+        args = [jnp.asarray(v) for v in (a, b, q, r, nn)]
+        X = f(*args).block_until_ready()
+        t_ours = best(lambda: f(*args), repeat * 5)
+        s = 1.0 / np.sqrt(r[0, 0])
+        t_scipy = best(lambda: scipy.linalg.solve_continuous_are(a, b * s, q, r * s * s, s=nn * s), repeat * 5)
+        Xs = scipy.linalg.solve_continuous_are(a, b * s, q, r * s * s, s=nn * s)
+
+        def rel_res(X):
+            XBN = X @ b + nn
+            res = a.T @ X + X @ a - XBN @ np.linalg.solve(r, XBN.T) + q
+            K = np.linalg.solve(r, XBN.T)
+            return np.linalg.norm(res, 1) / max(np.linalg.norm(a.T @ X, 1), np.linalg.norm(q, 1),
+                                                np.linalg.norm(K.T @ r @ K, 1))
+
+        rows[label] = {"ours_s": t_ours, "scipy_s": t_scipy, "ratio_ours_over_scipy": t_ours / t_scipy,
+                       "residual_ours": float(rel_res(np.asarray(X))), "residual_scipy": float(rel_res(Xs))}
+    return rows
+
+
+def batch_cost(repeat, chunk=16) -> dict:
+    """In-process cost per design of the sweep's batched program (Riccati + FOH + metrics)."""
+    p = rs.VehicleParams()
+    track = rs.bundled_track("section1")
+    plant = active_plant(p)
+    rhos = jnp.stack([jnp.array([0.01, 0.4, 0.01, r]) for r in np.linspace(1e-11, 1e-10, chunk)])
+    f = jax.jit(jax.vmap(lambda r: ride_indices(simulate(close_loop(plant, lqr_design(plant, r)), track))["yca"]))
+    f(rhos).block_until_ready()
+    return {"chunk": chunk, "per_design_s": best(lambda: f(rhos), repeat) / chunk}
+
+
+def iteration_cost(repeat) -> dict:
+    """One Jacobian of [objective, constraints] (what an SLSQP iteration evaluates) vs value_and_grad."""
+    prob = CoDesignProblem((rs.bundled_track("section1"),), rs.VehicleParams(), "rho", eta=0.35, mu=0.0)
+    x = np.asarray(prob.space.x0())
+    vg = jax.jit(jax.value_and_grad(lambda z: prob.vector(z)[0]))
+    vg(jnp.asarray(x))
+    prob.compiled_jacobian(x)
+    return {"jacobian_s": best(lambda: prob.compiled_jacobian(x), repeat * 3),
+            "value_and_grad_s": best(lambda: vg(jnp.asarray(x)), repeat * 3)}
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser()
-    ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "results.json"))
-    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--out", default=str(HERE / "results.json"))
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--skip-codesign", action="store_true", help="skip the electromechanical co-design row")
     args = ap.parse_args(argv)
     R = args.repeat
-    p = rs.VehicleParams()
-    track = rs.bundled_track("section1")
-    rho0 = jnp.asarray(K_O_RHO)
-    sysm = close_loop(p, lqr_design(p, rho0))
-    w, dt = wheelset_inputs(track, sysm)
-    out = {"machine": {"devices": [str(d) for d in jax.devices()], "note": "bundled synthetic track section1"}}
-
-    # 1. one simulation
-    sim = jax.jit(lambda s: simulate(s, track).y)
-    out["compile_simulation_s"] = timed_compile(lambda: sim(sysm))
-    t_jax = best(lambda: sim(sysm), R)
-    A, E, C, D = (np.asarray(v) for v in (sysm.A, sysm.E, sysm.C, sysm.D))
-    wn = np.asarray(w)
-    tt = float(dt) * np.arange(wn.shape[0])
-    lti = scipy.signal.StateSpace(A, E, C, D)
-    t_lsim = best(lambda: scipy.signal.lsim(lti, wn, tt)[1], max(1, R // 2))
-    Phi, G0, G1 = (np.asarray(v) for v in foh_discretize(sysm.A, sysm.E, dt))
-
-    def numpy_foh():
-        x = np.zeros(A.shape[0])
-        X = np.empty((wn.shape[0], A.shape[0]))
-        X[0] = x
-        drive = wn[:-1] @ (G0 - G1).T + wn[1:] @ G1.T
-        for k in range(wn.shape[0] - 1):
-            x = Phi @ x + drive[k]
-            X[k + 1] = x
-        return X @ C.T + wn @ D.T
-
-    t_np = best(numpy_foh, max(1, R // 2))
-    out["simulation"] = {"jax_foh_s": t_jax, "scipy_lsim_s": t_lsim, "numpy_foh_loop_s": t_np,
-                         "speedup_vs_lsim": t_lsim / t_jax, "speedup_vs_numpy_loop": t_np / t_jax}
-
-    # 2. value_and_grad vs forward
-    def objective(rho):
-        res = simulate(close_loop(p, lqr_design(p, rho)), track)
-        return ride(res).yca + 1e-3 * energy(res, 0.35, 0.0).W
-
-    fwd = jax.jit(objective)
-    vg = jax.jit(jax.value_and_grad(objective))
-    out["compile_forward_s"] = timed_compile(lambda: fwd(rho0))
-    out["compile_value_and_grad_s"] = timed_compile(lambda: vg(rho0))
-    t_f, t_vg = best(lambda: fwd(rho0), R), best(lambda: vg(rho0), R)
-    out["gradient"] = {"forward_s": t_f, "value_and_grad_s": t_vg, "ratio": t_vg / t_f}
-
-    # 3. eta x mu grid
-    res = simulate(sysm, track)
-    etas, mus = jnp.linspace(0.05, 0.5, 50), jnp.linspace(0.0, 0.5, 50)
-
-    @jax.jit
-    def grid(res, etas, mus):  # vmap of the full-power W over both axes
-        return jax.vmap(lambda e: jax.vmap(lambda m: full_power_W(res, e, m))(mus))(etas)
-
-    grid(res, etas, mus).block_until_ready()
-
-    @jax.jit
-    def grid_fast(res, etas, mus):  # the works once, then the exact identity on the grid
-        return energy_grid(mechanical_works(res), etas, mus)
-
-    grid_fast(res, etas, mus).block_until_ready()
-    out["eta_mu_grid"] = {"points": 2500, "seconds": best(lambda: grid_fast(res, etas, mus), R),
-                          "vmap_full_power_seconds": best(lambda: grid(res, etas, mus), R),
-                          "max_abs_difference_J": float(jnp.max(jnp.abs(grid(res, etas, mus)
-                                                                       - grid_fast(res, etas, mus))))}
-
-    # 4. 64 designs: vmap batch vs loop
-    rhos = jnp.stack([jnp.asarray(K_O_RHO) * jnp.array([1.0, 1.0, 1.0, s]) for s in np.geomspace(0.5, 2.0, 64)])
-    single = jax.jit(objective)
-    batch = jax.jit(jax.vmap(objective))
-    single(rhos[0]).block_until_ready()
-    out["compile_batch64_s"] = timed_compile(lambda: batch(rhos))
-    t_loop = best(lambda: [single(r) for r in rhos][-1], max(1, R // 2))
-    t_batch = best(lambda: batch(rhos), max(1, R // 2))
-    out["batch64"] = {"loop_s": t_loop, "vmap_s": t_batch, "per_design_ratio_vmap_over_loop": t_batch / t_loop}
-
-    # 5. electromechanical loop
-    act = ActuatorParams()
-    out["compile_electromechanical_s"] = timed_compile(lambda: em_result(p, act, track, rho0, substeps=4).y)
-    out["electromechanical_s"] = best(lambda: em_result(p, act, track, rho0, substeps=4).y, R)
-
+    out = {"machine": {"cpu_count": os.cpu_count(), "devices": [str(d) for d in jax.devices()],
+                       "matmul_flops_per_s": matmul_rate()},
+           "note": "bundled synthetic stand-in tracks (section1..3)"}
+    cache = Path(tempfile.mkdtemp(prefix="railsusp-bench-"))
+    try:
+        # 1. sweep
+        cold, sw = cli(SWEEP, cache)
+        warm, _ = cli(SWEEP, cache, R)
+        npj = numpy_job(NP_PRELUDE + """
+t0 = time.perf_counter(); res = sweep_rho4(m, np.linspace(1e-11, 1e-10, 256)); t_loop = time.perf_counter() - t0
+print(json.dumps({"loop_s": t_loop, "import_s": t_import, "model_s": t_model, "yca_first": res[0][0], "W_last": res[-1][1]}))
+""")
+        flops = design_flops()
+        bc = batch_cost(R)
+        bound = flops["total"] / out["machine"]["matmul_flops_per_s"]
+        out["sweep256"] = {
+            "cli_cold_s": cold, "cli_warm_s": warm, "numpy_loop_s": npj["loop_s"],
+            "numpy_start_up_s": npj["import_s"], "ratio_cold_over_numpy": cold / (npj["loop_s"] + npj["import_s"]),
+            "ratio_warm_over_numpy": warm / (npj["loop_s"] + npj["import_s"]),
+            "same_result": abs(sw["rows"][0]["yca"] / npj["yca_first"] - 1) < 1e-9,
+            "per_design_batch_s": bc["per_design_s"], "flops_per_design": flops,
+            "flop_bound_per_design_s": bound, "per_design_over_bound": bc["per_design_s"] / bound}
+        # 2. Riccati
+        out["riccati"] = riccati_rows(R)
+        # 3. optimize
+        cli(OPTIMIZE, cache)
+        warm, opt = cli(OPTIMIZE, cache, R)
+        npo = numpy_job(NP_PRELUDE + """
+t0 = time.perf_counter(); obj, rho, n = optimize_rho(m); t_opt = time.perf_counter() - t0
+print(json.dumps({"optimize_s": t_opt, "import_s": t_import, "model_s": t_model, "objective": obj, "evaluations": n}))
+""")
+        it = iteration_cost(R)
+        n_it = opt["solver"]["iterations"]
+        out["optimize"] = {
+            "cli_warm_s": warm, "objective": opt["objective"], "iterations": n_it, "solver_s": opt["solver"]["seconds"],
+            "scipy_fd_s": npo["optimize_s"] + npo["import_s"], "scipy_fd_objective": npo["objective"],
+            "scipy_fd_evaluations": npo["evaluations"], "speedup_vs_scipy_fd": (npo["optimize_s"] + npo["import_s"]) / warm,
+            "jacobian_s": it["jacobian_s"], "value_and_grad_s": it["value_and_grad_s"],
+            "per_iteration_s": opt["solver"]["seconds"] / max(n_it, 1),
+            "per_iteration_over_value_and_grad": opt["solver"]["seconds"] / max(n_it, 1) / it["value_and_grad_s"]}
+        # 4. electromechanical co-design
+        if not args.skip_codesign:
+            t_em, em = cli(EM_CODESIGN, cache)
+            out["em_codesign"] = {"cli_s_incl_compile": t_em, "iterations": em["solver"]["iterations"],
+                                  "kkt_residual": em["kkt_residual"], "objective": em["objective"],
+                                  "feasible_every_track": all(t["W_J"] <= 1e-6 and t["peak_motor_speed_rpm"] <= 3000.001
+                                                              for t in em["per_track"].values())}
+        # 5. CLI start-up
+        fresh = Path(tempfile.mkdtemp(prefix="railsusp-bench-cold-"))
+        out["cli"] = {}
+        for name, a in (("simulate", SIMULATE), ("modes", MODES)):
+            c, _ = cli(a, fresh)
+            w, _ = cli(a, fresh, R)
+            out["cli"][name] = {"cold_s": c, "warm_s": w}
+        shutil.rmtree(fresh, ignore_errors=True)
+    finally:
+        shutil.rmtree(cache, ignore_errors=True)
     save_json(args.out, out)
-    s = out["simulation"]
-    print(f"simulation: jax {1e3 * s['jax_foh_s']:.1f} ms, lsim {1e3 * s['scipy_lsim_s']:.1f} ms "
-          f"({s['speedup_vs_lsim']:.1f}x), numpy FOH loop {1e3 * s['numpy_foh_loop_s']:.1f} ms "
-          f"({s['speedup_vs_numpy_loop']:.1f}x)")
-    g = out["gradient"]
-    print(f"value_and_grad / forward: {g['ratio']:.2f} ({1e3 * g['value_and_grad_s']:.1f} / {1e3 * g['forward_s']:.1f} ms)")
-    g2 = out["eta_mu_grid"]
-    print(f"eta x mu grid (2500 points, one trajectory): {1e3 * g2['seconds']:.2f} ms via the works identity, "
-          f"{1e3 * g2['vmap_full_power_seconds']:.1f} ms vmapping the full power (max diff {g2['max_abs_difference_J']:.1e} J)")
-    b = out["batch64"]
-    print(f"64 designs: loop {b['loop_s']:.2f} s, vmap {b['vmap_s']:.2f} s, ratio {b['per_design_ratio_vmap_over_loop']:.2f}")
-    print(f"electromechanical (46 states, 40k steps): {1e3 * out['electromechanical_s']:.1f} ms")
-    print("compile (s): " + ", ".join(f"{k[8:]} {v:.1f}" for k, v in out.items() if k.startswith("compile_")))
+    s, o = out["sweep256"], out["optimize"]
+    print(f"machine: {out['machine']['cpu_count']} CPUs, dense matmul {out['machine']['matmul_flops_per_s'] / 1e9:.1f} GFlop/s")
+    print(f"sweep 256 designs (CLI): cold {s['cli_cold_s']:.2f} s, warm {s['cli_warm_s']:.2f} s; numpy loop "
+          f"{s['numpy_loop_s']:.2f} s (+{s['numpy_start_up_s']:.2f} s imports): ratio cold {s['ratio_cold_over_numpy']:.2f}, "
+          f"warm {s['ratio_warm_over_numpy']:.2f}")
+    print(f"  per design in a batch {1e3 * s['per_design_batch_s']:.2f} ms; flop bound "
+          f"{1e3 * s['flop_bound_per_design_s']:.2f} ms ({s['flops_per_design']['total'] / 1e6:.0f} Mflop): "
+          f"{s['per_design_over_bound']:.1f}x the bound")
+    for k, r in out["riccati"].items():
+        print(f"Riccati {k} states: ours {1e3 * r['ours_s']:.2f} ms, scipy {1e3 * r['scipy_s']:.2f} ms "
+              f"(ratio {r['ratio_ours_over_scipy']:.2f}); residual {r['residual_ours']:.1e} vs {r['residual_scipy']:.1e}")
+    print(f"optimize (CLI, warm): {o['cli_warm_s']:.2f} s, objective {o['objective']:.4f}; scipy+FD {o['scipy_fd_s']:.2f} s "
+          f"(objective {o['scipy_fd_objective']:.4f}, {o['scipy_fd_evaluations']} evaluations): {o['speedup_vs_scipy_fd']:.1f}x")
+    print(f"  per SLSQP iteration {1e3 * o['per_iteration_s']:.1f} ms = {o['per_iteration_over_value_and_grad']:.2f} x "
+          f"value_and_grad ({1e3 * o['value_and_grad_s']:.1f} ms; Jacobian {1e3 * o['jacobian_s']:.1f} ms)")
+    if "em_codesign" in out:
+        e = out["em_codesign"]
+        print(f"electromechanical co-design, 3 tracks: {e['cli_s_incl_compile']:.1f} s (compile included), "
+              f"{e['iterations']} iterations, KKT {e['kkt_residual']:.1e}, feasible on every track: {e['feasible_every_track']}")
+    for k, r in out["cli"].items():
+        print(f"railsusp {k} --json: cold {r['cold_s']:.2f} s, warm {r['warm_s']:.2f} s")
     print(f"results: {args.out}")
     return 0
 

@@ -119,7 +119,7 @@ def _solve_forward(A, B, Q, R, N, refine: int = 3, tol: float = 2e-15):
 
 
 @jax.custom_vjp
-def care(A, B, Q, R, N):
+def _care(A, B, Q, R, N):
     """Stabilising solution X of the CARE with cross term N (pure JAX)."""
     return _solve_forward(A, B, Q, R, N)
 
@@ -138,11 +138,15 @@ def _care_bwd(res, Xbar):
     return (2 * X @ L, -2 * X @ L @ K.T, L, K @ L @ K.T, -2 * L @ K.T)
 
 
-care.defvjp(_care_fwd, _care_bwd)
+_care.defvjp(_care_fwd, _care_bwd)
+#: compiled once per shape also when called outside jit (the solver's loops are otherwise re-staged on
+#: every eager call); inside jit/grad/vmap it is inlined like any function
+care = jax.jit(_care)
+care.__doc__ = _care.__doc__
 
 
 @jax.custom_jvp
-def care_jvp(A, B, Q, R, N):
+def _care_jvp(A, B, Q, R, N):
     """:func:`care` with a forward-mode (JVP) rule instead of the VJP: for ``jax.jacfwd``.
 
     Tangent of the CARE: A_cl' dX + dX A_cl = -sym(M) with
@@ -152,7 +156,7 @@ def care_jvp(A, B, Q, R, N):
     return _solve_forward(A, B, Q, R, N)
 
 
-@care_jvp.defjvp
+@_care_jvp.defjvp
 def _care_jvp_rule(primals, tangents):
     A, B, Q, R, N = primals
     dA, dB, dQ, dR, dN = tangents
@@ -162,6 +166,10 @@ def _care_jvp_rule(primals, tangents):
     M = (dA.T @ X + X @ dA - X @ dB @ K - K.T @ dB.T @ X - dN @ K - K.T @ dN.T + K.T @ dR @ K + dQ)
     dX = _solve_sylvester(Acl.T, Acl, -_sym(M))
     return X, _sym(dX)
+
+
+care_jvp = jax.jit(_care_jvp)
+care_jvp.__doc__ = _care_jvp.__doc__
 
 
 def _default_N(B, N):

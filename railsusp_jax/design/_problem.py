@@ -12,7 +12,11 @@ Constraints, each normalised so that 1 is a large violation (per track unless no
 ``W <= budget`` (self-powered at budget 0; an inequality, so surplus harvest is kept),
 secondary stroke <= 60 mm, primary deflection <= 10 mm, and with the
 electromechanical actuator peak motor speed <= 3000 rpm, peak torque <= 3.58 N m, RMS
-torque <= 0.93 N m (the paper's Section IV motor), plus closed-loop spectral abscissa
+torque <= 0.93 N m (the paper's Section IV motor). Peak-valued constraints use a smooth
+Kreisselmeier-Steinhauser aggregate of the samples (``Limits.peak_aggregate``; an upper
+bound of the true peak, conservative by at most ln(samples)/``ks_rho`` of the limit), so
+SLSQP sees a smooth constraint where the arg-max jumps between samples; reports give
+the exact peaks. Plus closed-loop spectral abscissa
 <= -margin (once); with the electromechanical actuator also the least damping
 ratio of its modes >= ``min_damping_ratio`` (the lightly damped motor/PI modes, far
 from the spectral abscissa, are the ones that go unstable: the abscissa alone cannot
@@ -30,8 +34,8 @@ import numpy as np
 
 from .._programs import Program
 from ..control import close_loop, lqr_design
-from ..metrics import (DEFAULT_SUBSTEPS, RIDE_KEYS, actuator_duty, electrical_energy, energy, eq17_energy,
-                       ride_indices, stability_measures)
+from ..metrics import (DEFAULT_SUBSTEPS, RIDE_KEYS, actuator_duty, electrical_energy, electrical_signals, energy,
+                       eq17_energy, ks_max, ride_indices, stability_measures)
 from ..model import VehicleParams, active_plant
 from ..simulate import simulate
 from ._space import DesignSpace, parse_vary
@@ -54,6 +58,10 @@ class Limits:
     #: least damping ratio of the electromechanical loop's modes (its PI/motor modes at ~215 Hz
     #: have zeta ~ 0.007 with Table VI and cross into instability first when c_eq rises)
     min_damping_ratio: float = 0.003
+    #: peak constraints (strokes, motor speed, peak torque) as "ks" (Kreisselmeier-Steinhauser aggregate:
+    #: smooth, conservative by at most ln(samples)/ks_rho of the limit, see metrics.ks_max) or "max" (exact)
+    peak_aggregate: str = "ks"
+    ks_rho: float = 500.0
 
 
 def parse_objective(spec: str) -> tuple:
@@ -173,11 +181,23 @@ class CoDesignProblem:
         act = self.space.actuator_of(x) if self.actuator_model == "electromechanical" else None
         return close_loop(self.p, sol, act), sol
 
+    def _peaks(self, sim, out, act=None):
+        """Smooth aggregates of the peak-valued constraints (the exact peaks stay in ``out``)."""
+        L, r, m = self.limits, self.limits.ks_rho, sim.mask
+        out["secondary_ks"] = ks_max(jnp.stack([sim["z1"], sim["z2"]], 1), L.secondary_stroke_m, r, m)
+        out["primary_ks"] = ks_max(jnp.stack([sim[f"primary{i}"] for i in range(1, 5)], 1),
+                                   L.primary_deflection_m, r, m)
+        if act is not None:
+            w = jnp.stack([sim["motor_speed1"], sim["motor_speed2"]], 1) * RPM
+            out["motor_speed_ks_rpm"] = ks_max(w, L.motor_speed_rpm, r, m)
+            out["peak_torque_ks"] = ks_max(act.torque_constant * electrical_signals(sim)[1], L.peak_torque_Nm, r, m)
+        return out
+
     def _track_measures(self, x, track, eta, mu, system):
         if self.actuator_model == "electromechanical":
             act = self.space.actuator_of(x)
             sim = simulate(system, track, substeps=self.substeps)
-            out = ride_indices(sim)
+            out = self._peaks(sim, ride_indices(sim), act)
             out["W"] = electrical_energy(sim, mu, self.smooth_width).W
             out["W_exact"] = electrical_energy(sim, mu).W
             duty = actuator_duty(sim, act)
@@ -185,7 +205,7 @@ class CoDesignProblem:
             out["peak_torque"], out["rms_torque"] = duty.peak_torque, duty.rms_torque
             return out
         sim = simulate(system, track)
-        out = ride_indices(sim)
+        out = self._peaks(sim, ride_indices(sim))
         if self.actuator_model == "ideal":
             en = lambda w: energy(sim, eta, mu, w).W  # noqa: E731
         else:
@@ -214,12 +234,14 @@ class CoDesignProblem:
         budget = self.budget if budget is None else budget
         obj = sum(w * jnp.mean(m[k]) for k, w in self.objective) * 1e3
         L = self.limits
+        ks = L.peak_aggregate == "ks"
+        pk = lambda exact, smooth: m[smooth] if ks else m[exact]  # noqa: E731
         cs = [(m["W"] - budget) / ENERGY_SCALE_J,
-              (m["secondary_max"] - L.secondary_stroke_m) / L.secondary_stroke_m,
-              (m["primary_max"] - L.primary_deflection_m) / L.primary_deflection_m]
+              (pk("secondary_max", "secondary_ks") - L.secondary_stroke_m) / L.secondary_stroke_m,
+              (pk("primary_max", "primary_ks") - L.primary_deflection_m) / L.primary_deflection_m]
         if self.actuator_model == "electromechanical":
-            cs += [(m["peak_motor_speed_rpm"] - L.motor_speed_rpm) / L.motor_speed_rpm,
-                   (m["peak_torque"] - L.peak_torque_Nm) / L.peak_torque_Nm,
+            cs += [(pk("peak_motor_speed_rpm", "motor_speed_ks_rpm") - L.motor_speed_rpm) / L.motor_speed_rpm,
+                   (pk("peak_torque", "peak_torque_ks") - L.peak_torque_Nm) / L.peak_torque_Nm,
                    (m["rms_torque"] - L.rms_torque_Nm) / L.rms_torque_Nm]
         cs.append(((m["abscissa"] + L.stability_margin) * 10.0)[None])
         if self.actuator_model == "electromechanical":

@@ -13,7 +13,7 @@ from ._energy import (EnergyFlows, Works, actuator_signals, cumulative_trapezoid
 from ._frequency import (expected_energy_rate, frequency_response, omega_grid, output_psd, spectral_ride,
                          track_psd_time, track_psd_time_from_track)
 from ._modes import critical_speed, eigen, max_real_part, modal_table, modes_report
-from ._ride import (RIDE_KEYS, RIDE_UNITS, Deflections, RideIndices, absmax, deflections, ride, ride_indices,
+from ._ride import (RIDE_KEYS, RIDE_UNITS, Deflections, RideIndices, absmax, deflections, ks_max, ride, ride_indices,
                     ride_report, rms)
 from ._stability import stability_measures
 from ._storage import storage_report, switch_times
@@ -29,6 +29,6 @@ __all__ = [
     "expected_energy_rate", "frequency_response", "omega_grid", "output_psd", "spectral_ride", "track_psd_time",
     "track_psd_time_from_track",
     "critical_speed", "eigen", "max_real_part", "modal_table", "modes_report",
-    "RIDE_KEYS", "RIDE_UNITS", "Deflections", "RideIndices", "absmax", "deflections", "ride", "ride_indices",
+    "RIDE_KEYS", "RIDE_UNITS", "Deflections", "RideIndices", "absmax", "deflections", "ks_max", "ride", "ride_indices",
     "ride_report", "rms", "stability_measures", "storage_report", "switch_times",
 ]

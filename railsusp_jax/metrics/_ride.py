@@ -9,6 +9,7 @@ m) inside; :meth:`RideIndices.paper_units` converts to mm/s^2 and mrad/s^2.
 from __future__ import annotations
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 
 from ..model._params import value_repr
@@ -35,6 +36,21 @@ def absmax(x: jnp.ndarray, mask=None) -> jnp.ndarray:
     if mask is None:
         return jnp.max(jnp.abs(x))
     return jnp.max(jnp.where(_bcast(mask, x), jnp.abs(x), 0.0))
+
+
+def ks_max(x: jnp.ndarray, scale, rho: float = 500.0, mask=None) -> jnp.ndarray:
+    """Kreisselmeier-Steinhauser aggregate of max |x|: a smooth upper bound of the peak.
+
+    With s = |x| / scale, KS = max s + ln(sum exp(rho (s - max s))) / rho, returned times ``scale``:
+    max|x| <= KS <= max|x| (1 + ln(n) / (rho max s)) for n samples, so a constraint KS <= limit is
+    conservative by at most scale ln(n) / rho (n = 80,000 samples, rho = 500: 2.3 % of ``scale``;
+    typically far less, ln(number of samples near the peak) / rho). Its gradient blends the samples
+    within ~1/rho of the peak, so the constraint stays smooth where the arg-max jumps."""
+    s = jnp.abs(x) / scale
+    if mask is not None:
+        s = jnp.where(_bcast(mask, s), s, 0.0)
+    m = jax.lax.stop_gradient(jnp.max(s))
+    return (m + jnp.log(jnp.sum(jnp.exp(rho * (s - m)))) / rho) * scale
 
 
 class RideIndices(eqx.Module):

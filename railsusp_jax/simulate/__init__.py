@@ -5,7 +5,7 @@ exact first-order-hold discretisation (linear systems) and diffrax (any system).
 import importlib as _importlib
 
 from ._streaming import ride_from_sums, stream_metrics
-from ._engines import (ENGINES, FOHSimulator, SimResult, Simulation, balance_scaling, diffrax_simulator,
+from ._engines import (ENGINES, FOH_BLOCK, FOHSimulator, SimResult, Simulation, balance_scaling, diffrax_simulator,
                        foh_discretize, foh_outputs, get_simulator, simulate, valid_mask, wheelset_inputs)
 
 
@@ -15,6 +15,6 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-__all__ = ["ENGINES", "DiffraxSimulator", "FOHSimulator", "SimResult", "Simulation", "balance_scaling",
+__all__ = ["ENGINES", "FOH_BLOCK", "DiffraxSimulator", "FOHSimulator", "SimResult", "Simulation", "balance_scaling",
            "diffrax_simulator", "foh_discretize", "foh_outputs", "get_simulator", "simulate", "valid_mask", "wheelset_inputs",
            "ride_from_sums", "stream_metrics"]

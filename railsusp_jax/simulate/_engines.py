@@ -229,14 +229,20 @@ def simulate(system, track: Track, *, engine: str = "auto", substeps: int = 1, s
 
     ``engine``: "foh" (exact for linear systems), "diffrax" (adaptive Runge-Kutta; the
     only one for nonlinear loops) or "auto" (FOH for linear systems). The run starts from
-    ``system.initial_state()`` unless ``x0`` is given."""
-    w, dt = wheelset_inputs(track, system, substeps)
+    ``system.initial_state()`` unless ``x0`` is given. Compiled once per system type, track
+    length and options (also when called outside jit; inside jit/grad/vmap it is inlined)."""
     if simulator is None:
         simulator = get_simulator(engine, nonlinear=not isinstance(system, LTISystem))
     elif engine != "auto":
         raise ValueError("give an engine name or a simulator, not both")
     if isinstance(simulator, FOHSimulator) and not isinstance(system, LTISystem):
         raise ValueError(f"the FOH engine needs a linear system; {type(system).__name__} is nonlinear (use diffrax)")
+    return _run(system, track, simulator, x0, substeps)
+
+
+@eqx.filter_jit
+def _run(system, track, simulator, x0, substeps):
+    w, dt = wheelset_inputs(track, system, substeps)
     res = simulator(system, w, dt, x0=system.initial_state() if x0 is None else x0)
     res = eqx.tree_at(lambda r: r.speed, res, jnp.asarray(system.speed), is_leaf=lambda x: x is None)
     mask = valid_mask(track, w.shape[0], substeps)

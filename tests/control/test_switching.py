@@ -57,6 +57,8 @@ def _numpy_rhs(sysm, w_samples, dt):
 @pytest.mark.parametrize("electromechanical", [False, True])
 def test_agrees_with_solve_ivp(params, short_track, electromechanical):
     sub = 4 if electromechanical else 1
+    if electromechanical:  # 200 m (3,200 substeps): the Python oracle costs ~10 ms per step of the stiff loop
+        short_track = short_track.crop(0.0, 200.0)
     sysm = switching_system(params, electromechanical=electromechanical)
     res = jax.jit(lambda s: simulate(s, short_track, substeps=sub,
                                      simulator=DiffraxSimulator(rtol=1e-10, atol=1e-12)))(sysm)

@@ -66,6 +66,7 @@ def dmap(short_problem):
     return design_map(short_problem, etas=[0.30, 0.40], mus=[0.05])
 
 
+@pytest.mark.slow
 def test_design_map_matches_single_slsqp_optimisations(short_problem, dmap):
     """The vmapped augmented Lagrangian (pure JAX, optax L-BFGS) agrees with SLSQP point by point."""
     for i, eta in enumerate(dmap["eta"]):
@@ -77,6 +78,7 @@ def test_design_map_matches_single_slsqp_optimisations(short_problem, dmap):
             np.testing.assert_allclose(dmap["multipliers"][i, j, 0], r.solver_multipliers[0], rtol=1e-3)
 
 
+@pytest.mark.slow
 def test_design_map_trend(dmap):
     """Higher actuator loss leaves less to spend: the best ride gets worse."""
     obj = dmap["objective"]
@@ -89,6 +91,7 @@ def three_short(params):
                  for t in (rs.bundled_track(n) for n in ("section1", "section2", "section3")))
 
 
+@pytest.mark.slow
 def test_electromechanical_design_self_powered_on_three_tracks(params, three_short):
     """mu = 15 %: one design (rho4, k_t, n) with W_elec <= 0 on all three tracks at once (200 m of each here;
     the full tracks with rho13, rho4, k_t, n, r_arm free: experiments/optimised.py and the README)."""

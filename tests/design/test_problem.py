@@ -76,11 +76,12 @@ def test_jacobian_ideal_forward_reverse_fd(params, track100):
 
 
 def test_jacobian_electromechanical_fd(params, track100):
-    """k_t, n, r_arm and rho4 through the 46-state loop (incl. peak speed, torque, damping).
+    """k_t, n, r_arm and rho4 through the 46-state loop (incl. the KS aggregates of peak speed and
+    torque, and the damping).
 
-    Step study (as above): h = 1e-2: 0.35, 1e-3: 3e-3, 1e-4: 3e-5, 1e-5: 1.4e-6 - the peak
-    values (max over samples) are only piecewise smooth, so the step must stay below the
-    distance to the next switch of the arg-max; h = 1e-5 is used."""
+    Step study (as above, with the exact peaks as constraints): h = 1e-2: 0.35, 1e-3: 3e-3,
+    1e-4: 3e-5, 1e-5: 1.4e-6 - a peak (max over samples) is only piecewise smooth, so the step
+    must stay below the distance to the next switch of the arg-max; h = 1e-5 is used."""
     prob = CoDesignProblem((track100,), params, DesignSpace.create(("rho4", "k_t", "n", "r_arm")),
                            actuator_model="electromechanical")
     x = prob.space.x0()
