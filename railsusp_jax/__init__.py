@@ -17,6 +17,7 @@ import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 
+from ._errors import NumericalError, UnstableSystemError  # noqa: E402
 from .control import (K_FRUGAL_RHO, K_O_RHO, LQRSolution, OutputWeights, RiccatiError,  # noqa: E402
                       SwitchingSettings, close_loop, lqr, lqr_design, switching_system)
 from .metrics import (ActuatorDuty, Deflections, EnergyFlows, RideIndices, actuator_duty, deflections,  # noqa: E402
@@ -37,6 +38,7 @@ def __getattr__(name):
 
 
 __all__ = [
+    "NumericalError", "UnstableSystemError",
     # model
     "VehicleParams", "ActuatorParams", "load_config", "VehicleModel", "build_model", "state_space", "LTISystem",
     "active_plant", "passive",

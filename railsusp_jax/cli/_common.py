@@ -5,16 +5,76 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 
+from .._errors import NumericalError
 from ..model import ActuatorParams, VehicleParams, load_config
 from ..studies import SYNTHETIC_NOTE
+
+
+def _number(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return v
+
+
+def finite(text: str) -> float:
+    """argparse type: a finite number."""
+    return _number(text)
+
+
+def positive(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    v = _number(text)
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be finite and > 0, got {text!r}")
+    return v
+
+
+def nonneg(text: str) -> float:
+    v = _number(text)
+    if not v >= 0:
+        raise argparse.ArgumentTypeError(f"must be finite and >= 0, got {text!r}")
+    return v
+
+
+def unit_interval(text: str) -> float:
+    """argparse type: a loss coefficient in [0, 1]."""
+    v = _number(text)
+    if not 0.0 <= v <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {text!r}")
+    return v
+
+
+def positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
+    return v
+
+
+class _RhoAction(argparse.Action):
+    """--rho R1 R2 R3 R4: rho1..rho3 >= 0, rho4 > 0 (it weights the forces: R must be positive definite)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if not values[3] > 0:
+            raise argparse.ArgumentError(self, f"rho4 must be > 0 (the force weight makes R positive definite), "
+                                               f"got {values[3]:g}")
+        setattr(namespace, self.dest, values)
 
 
 def vehicle_parent() -> argparse.ArgumentParser:
     """--speed, --config."""
     ap = argparse.ArgumentParser(add_help=False)
-    ap.add_argument("--speed", type=float, help="vehicle speed V (m/s); default Table V (50)")
+    ap.add_argument("--speed", type=positive, help="vehicle speed V (m/s, > 0); default Table V (50)")
     ap.add_argument("--config", help="TOML file with [vehicle] (Table V) and [actuator] (Table VI) tables")
     return ap
 
@@ -28,15 +88,15 @@ def json_parent() -> argparse.ArgumentParser:
 def energy_parent() -> argparse.ArgumentParser:
     """--eta, --mu (eq 14)."""
     ap = argparse.ArgumentParser(add_help=False)
-    ap.add_argument("--eta", type=float, default=0.35, help="actuator loss coefficient eta (eq 14)")
-    ap.add_argument("--mu", type=float, default=0.0, help="storage loss coefficient mu (eq 14)")
+    ap.add_argument("--eta", type=unit_interval, default=0.35, help="actuator loss coefficient eta (eq 14), in [0, 1]")
+    ap.add_argument("--mu", type=unit_interval, default=0.0, help="storage loss coefficient mu (eq 14), in [0, 1]")
     return ap
 
 
 def weights_parent() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(add_help=False)
-    ap.add_argument("--rho", type=float, nargs=4, metavar=("R1", "R2", "R3", "R4"),
-                    help="LQR weights rho1..rho4 (default K_o: 0.01 0.4 0.01 4e-11)")
+    ap.add_argument("--rho", type=nonneg, nargs=4, metavar=("R1", "R2", "R3", "R4"), action=_RhoAction,
+                    help="LQR weights rho1..rho4 (>= 0, rho4 > 0; default K_o: 0.01 0.4 0.01 4e-11)")
     return ap
 
 
@@ -60,9 +120,13 @@ def actuator(args) -> ActuatorParams | None:
 
 
 def emit(obj: dict, as_json: bool, text: str) -> None:
+    """Print the result; JSON is strict (a NaN or infinity is refused, not printed as a bare token)."""
     if as_json:
-        json.dump(obj, sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        try:
+            s = json.dumps(obj, indent=2, allow_nan=False)
+        except ValueError:
+            raise NumericalError("the result holds non-finite values (NaN or infinity); refusing to print it") from None
+        sys.stdout.write(s + "\n")
     else:
         sys.stdout.write(text)
 

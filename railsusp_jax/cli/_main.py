@@ -12,34 +12,86 @@ import importlib
 import os
 import sys
 
+from .._errors import NumericalError
 from ._cache import enable_compilation_cache
 
 COMMANDS = ("simulate", "modes", "track", "sensitivity", "spectral", "sweep", "optimize", "reproduce")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error (exit 2) instead of the usage block."""
+
+    def error(self, message):
+        raise CLIUsageError(f"{self.prog}: {message}")
+
+
+class CLIUsageError(ValueError):
+    pass
+
+
+#: exit codes (docs: README "Command line")
+EXIT_BAD_INPUT, EXIT_NUMERICAL, EXIT_INTERRUPTED, EXIT_INTERNAL = 2, 3, 130, 1
+
+
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The ``railsusp`` parser; with a known ``command`` only that subcommand (and its module) is loaded."""
-    ap = argparse.ArgumentParser(prog="railsusp", description="Design and simulation of self-powered active lateral secondary suspensions (railsusp_jax).")
-    sub = ap.add_subparsers(dest="command", required=True)
+    ap = _Parser(prog="railsusp", description="Design and simulation of self-powered active lateral secondary "
+                 "suspensions (railsusp_jax). Exit codes: 0 ok, 2 bad input, 3 numerical failure (unstable loop, "
+                 "failed solve, non-finite result), 130 interrupted, 1 internal error.")
+    ap.add_argument("--debug", action="store_true", help="show the Python traceback of an error")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for name in (command,) if command in COMMANDS else COMMANDS:
         importlib.import_module(f"._{name}", __package__).add_parser(sub)
     return ap
 
 
+def _message(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and exc.filename is not None:
+        return f"{exc.filename}: {exc.strerror or exc}"
+    if isinstance(exc, KeyError) and exc.args:
+        return str(exc.args[0])
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def _fail(code: int, text: str) -> int:
+    print(f"railsusp: {text}", file=sys.stderr, flush=True)
+    return code
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    args = build_parser(next((a for a in argv if not a.startswith("-")), None)).parse_args(argv)
-    enable_compilation_cache()
+    debug = "--debug" in argv
     try:
+        args = build_parser(next((a for a in argv if not a.startswith("-")), None)).parse_args(argv)
+        enable_compilation_cache()
         return args.func(args)
+    except SystemExit as exc:  # --help, --version: argparse's own exit
+        return int(exc.code or 0) if isinstance(exc.code, (int, type(None))) else 2
     except BrokenPipeError:  # the reader closed the pipe (e.g. `| head`): stop quietly
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
-    except (ValueError, KeyError, FileNotFoundError) as exc:
-        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"railsusp: error: {msg}", file=sys.stderr)
-        return 2
+    except KeyboardInterrupt:
+        if debug:
+            raise
+        return _fail(EXIT_INTERRUPTED, "interrupted (nothing half-written: outputs are written atomically)")
+    except NumericalError as exc:
+        if debug:
+            raise
+        return _fail(EXIT_NUMERICAL, f"error: {_message(exc)}")
+    except (ValueError, KeyError, OSError) as exc:
+        if debug:
+            raise
+        return _fail(EXIT_BAD_INPUT, f"error: {_message(exc)}")
+    except FloatingPointError as exc:
+        if debug:
+            raise
+        return _fail(EXIT_NUMERICAL, f"error: {_message(exc)}")
+    except Exception as exc:  # noqa: BLE001  (anything else is a bug: say so in one line)
+        if debug:
+            raise
+        return _fail(EXIT_INTERNAL, f"internal error: {type(exc).__name__}: {_message(exc)} (run with --debug for "
+                                    "the traceback and please report it)")
 
 
 if __name__ == "__main__":

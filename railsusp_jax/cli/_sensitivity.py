@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ..studies import sensitivity
 from ..track import resolve_track
-from ._common import emit, energy_parent, json_parent, track_meta, vehicle, vehicle_parent, weights_parent
+from ._common import (emit, energy_parent, json_parent, positive, track_meta, vehicle, vehicle_parent, weights_parent)
 
 
 def add_parser(sub):
@@ -12,7 +12,7 @@ def add_parser(sub):
                        parents=[vehicle_parent(), weights_parent(), energy_parent(), json_parent()])
     g.add_argument("--track", required=True)
     g.add_argument("--controller", default="lqr", choices=["lqr"])
-    g.add_argument("--smooth-width", type=float, default=None,
+    g.add_argument("--smooth-width", type=positive, default=None,
                    help="softplus width (W) for the smoothed |.| of eq (14); default exact")
     g.set_defaults(func=run)
 

@@ -6,7 +6,7 @@ from ..control import SwitchingSettings
 from ..metrics import comfort_indices
 from ..studies import case_json, run_case
 from ..track import resolve_track
-from ._common import actuator, emit, energy_parent, json_parent, track_meta, vehicle, vehicle_parent, weights_parent
+from ._common import (actuator, emit, energy_parent, finite, json_parent, positive, positive_int, track_meta, vehicle, vehicle_parent, weights_parent)
 
 
 def add_parser(sub):
@@ -15,16 +15,16 @@ def add_parser(sub):
     s.add_argument("--track", required=True, help="bundled name (section1..3) or CSV path")
     s.add_argument("--controller", default="passive", choices=["passive", "lqr", "switching"],
                    help="passive (scenario C), lqr = K_o (B), switching = eq (18) K_o/frugal gain (A)")
-    s.add_argument("--E-ini", dest="E_ini", type=float, default=-50.0, help="initial storage level (J)")
-    s.add_argument("--E-th", dest="E_th", type=float, default=-50.0, help="switching threshold (J)")
-    s.add_argument("--hysteresis", type=float, default=1.0, help="hysteresis band (J)")
-    s.add_argument("--ramp-time", type=float, default=0.5, help="lambda_s ramp time (s)")
+    s.add_argument("--E-ini", dest="E_ini", type=finite, default=-50.0, help="initial storage level (J)")
+    s.add_argument("--E-th", dest="E_th", type=finite, default=-50.0, help="switching threshold (J)")
+    s.add_argument("--hysteresis", type=positive, default=1.0, help="hysteresis band (J)")
+    s.add_argument("--ramp-time", type=positive, default=0.5, help="lambda_s ramp time (s)")
     s.add_argument("--engine", default="auto", choices=["auto", "foh", "diffrax"])
     s.add_argument("--actuator", default="ideal", choices=["ideal", "electromechanical"],
                    help="ideal force (U = -Kx) or DC motor + ball screw with PI force loop (eq 15)")
-    s.add_argument("--voltage-limit", type=float, default=None, help="motor voltage limit (V), nonlinear option")
-    s.add_argument("--current-limit", type=float, default=None, help="motor current limit (A), nonlinear option")
-    s.add_argument("--substeps", type=int, default=None,
+    s.add_argument("--voltage-limit", type=positive, default=None, help="motor voltage limit (V), nonlinear option")
+    s.add_argument("--current-limit", type=positive, default=None, help="motor current limit (A), nonlinear option")
+    s.add_argument("--substeps", type=positive_int, default=None,
                    help="refine the 0.25 m track grid (default 1 ideal, 4 electromechanical)")
     s.set_defaults(func=run)
 

@@ -8,7 +8,7 @@ from ..control import build_system
 from ..metrics import RIDE_KEYS, RIDE_UNITS, expected_energy_rate, frequency, omega_grid, output_psd, spectral_ride, wd
 from ..model import ActuatorParams
 from ..track import resolve_track
-from ._common import (actuator, emit, energy_parent, json_parent, parse_band, vehicle, vehicle_parent,
+from ._common import (actuator, emit, energy_parent, json_parent, parse_band, positive, positive_int, vehicle, vehicle_parent)
                       weights_parent)
 
 
@@ -16,12 +16,12 @@ def add_parser(sub):
     sp = sub.add_parser("spectral", help="frequency-domain ride and expected energy for a track PSD",
                         parents=[vehicle_parent(), weights_parent(), energy_parent(), json_parent()])
     sp.add_argument("--psd", default="german-low", help="german-low|german-high|fra-1..fra-6 or a track FILE")
-    sp.add_argument("--rms", type=float, default=1.0, help="track RMS within the band (mm)")
+    sp.add_argument("--rms", type=positive, default=1.0, help="track RMS within the band (mm)")
     sp.add_argument("--band", type=parse_band, default=(3.0, 70.0), help="wavelength band LMIN:LMAX (m)")
     sp.add_argument("--controller", default="passive", choices=["passive", "lqr"])
     sp.add_argument("--actuator", default="ideal", choices=["ideal", "electromechanical"],
                     help="electromechanical: the 46-state linear loop (eq 14 energy from f_act, zdot)")
-    sp.add_argument("--points", type=int, default=4000, help="frequency points")
+    sp.add_argument("--points", type=positive_int, default=4000, help="frequency points")
     sp.set_defaults(func=run)
 
 

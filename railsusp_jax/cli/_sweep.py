@@ -9,7 +9,7 @@ import jax
 
 from ..studies import _distributed, run_sweep, save_figure, save_json, write_csv
 from ..track import resolve_track
-from ._common import emit, energy_parent, json_parent, track_meta, vehicle, vehicle_parent
+from ._common import (emit, energy_parent, json_parent, positive_int, track_meta, vehicle, vehicle_parent)
 
 
 def add_parser(sub):
@@ -19,10 +19,10 @@ def add_parser(sub):
     w.add_argument("--track", required=True)
     w.add_argument("--controller", default="lqr", choices=["passive", "lqr"])
     w.add_argument("--actuator", default="ideal", choices=["ideal", "electromechanical"])
-    w.add_argument("--chunk", type=int, default=16, help="designs per compiled batch (memory bound)")
-    w.add_argument("--devices", type=int, default=None, help="shard each batch over this many local devices")
+    w.add_argument("--chunk", type=positive_int, default=16, help="designs per compiled batch (memory bound)")
+    w.add_argument("--devices", type=positive_int, default=None, help="shard each batch over this many local devices")
     w.add_argument("--coordinator", help="host:port of the jax.distributed coordinator (multi-process)")
-    w.add_argument("--num-processes", type=int, default=1)
+    w.add_argument("--num-processes", type=positive_int, default=1)
     w.add_argument("--process-id", type=int, default=0)
     w.add_argument("--out", help="folder for sweep.json, sweep.csv, sweep.png")
     w.set_defaults(func=run)

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from ..track import resolve_track, synthesize_track, write_track
-from ._common import emit, json_parent, parse_band
+from ._common import (emit, json_parent, nonneg, parse_band, positive)
 
 
 def _parse_envelope(s: str):
@@ -29,12 +29,12 @@ def add_parser(sub):
     ti.set_defaults(func=run_info)
     ts = tsub.add_parser("synth", help="synthesise a track from a standard spectrum", parents=[json_parent()])
     ts.add_argument("--psd", default="german-low", help="german-low|german-high|fra-1..fra-6")
-    ts.add_argument("--length", type=float, default=2500.0, help="length (m)")
-    ts.add_argument("--spacing", type=float, default=0.25, help="sample spacing (m)")
-    ts.add_argument("--rms", type=float, default=1.0, help="target RMS (mm)")
+    ts.add_argument("--length", type=positive, default=2500.0, help="length (m)")
+    ts.add_argument("--spacing", type=positive, default=0.25, help="sample spacing (m)")
+    ts.add_argument("--rms", type=positive, default=1.0, help="target RMS (mm)")
     ts.add_argument("--band", type=parse_band, default=(3.0, 70.0), help="wavelength band LMIN:LMAX (m)")
     ts.add_argument("--seed", type=int, default=0)
-    ts.add_argument("--fade-in", type=float, default=50.0, help="raised-cosine fade-in length (m)")
+    ts.add_argument("--fade-in", type=nonneg, default=50.0, help="raised-cosine fade-in length (m)")
     ts.add_argument("--envelope", type=_parse_envelope, default=None,
                     help="relative level segments START:END:LEVEL,... (m)")
     ts.add_argument("--out", required=True)

@@ -36,8 +36,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._errors import NumericalError
 
-class RiccatiError(RuntimeError):
+
+class RiccatiError(NumericalError, RuntimeError):
     """The Riccati solve failed or its input violates the LQR assumptions."""
 
 

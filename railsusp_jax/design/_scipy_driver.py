@@ -19,6 +19,7 @@ non-negative least squares on the active set, and the KKT residual
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import time
 from pathlib import Path
@@ -28,6 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 import scipy.optimize
 
+from .._errors import NumericalError
 from .._fileio import save_json
 from ..model import VehicleParams
 from ._problem import ENERGY_SCALE_J, CoDesignProblem
@@ -36,7 +38,7 @@ from ._space import DesignSpace
 ACTIVE_TOL = 1e-5
 
 
-class OptimizationError(RuntimeError):
+class OptimizationError(NumericalError, RuntimeError):
     """The optimiser failed (no convergence, NaN, infeasible); the message says where."""
 
 
@@ -178,12 +180,28 @@ class _Evaluator:
         return v, J
 
 
+def _track_digest(t) -> str:
+    h = hashlib.sha256(np.ascontiguousarray(np.asarray(t.distance, dtype=float)).tobytes())
+    h.update(np.ascontiguousarray(np.asarray(t.lateral, dtype=float)).tobytes())
+    return h.hexdigest()[:16]
+
+
 def signature(problem: CoDesignProblem, eta, mu, budget, method) -> dict:
-    """What a checkpoint must match to be resumed."""
-    return {"tracks": problem.track_names, "actuator_model": problem.actuator_model, "vary": list(problem.space.names),
+    """What a checkpoint must match to be resumed: everything that defines the problem (vehicle and
+    actuator parameters, track names and contents, eta, mu, budget, design space, bounds, objective,
+    limits, method)."""
+    act = problem.space.actuator
+    return {"tracks": problem.track_names, "tracks_sha256": [_track_digest(t) for t in problem.tracks],
+            "actuator_model": problem.actuator_model, "vary": list(problem.space.names),
+            "fixed_rho": [float(r) for r in problem.space.rho],
             "bounds": [list(b) for b in problem.space.bounds], "eta": float(eta), "mu": float(mu),
             "budget_J": float(budget), "objective": [list(o) for o in problem.objective], "method": method,
-            "limits": problem.limits.__dict__, "speed_m_s": float(problem.p.speed)}
+            "limits": dict(problem.limits.__dict__), "speed_m_s": float(problem.p.speed),
+            "vehicle": problem.p.to_dict() if hasattr(problem.p, "to_dict") else
+            {k: float(v) for k, v in vars(problem.p).items()},
+            "actuator": {f.name: float(getattr(act, f.name)) for f in dataclasses.fields(act)
+                         if np.ndim(getattr(act, f.name)) == 0},
+            "smooth_width": problem.smooth_width, "substeps": problem.substeps}
 
 
 def load_checkpoint(path, sig: dict) -> dict:
@@ -192,6 +210,8 @@ def load_checkpoint(path, sig: dict) -> dict:
         ck = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as e:
         raise ValueError(f"{path}: cannot read checkpoint ({e})") from None
+    if not isinstance(ck, dict) or "history" not in ck or "x" not in ck:
+        raise ValueError(f"{path}: not a railsusp checkpoint (missing 'x'/'history'); use a fresh --out or --force")
     if ck.get("signature") != sig:
         diff = sorted(k for k in sig if ck.get("signature", {}).get(k) != sig[k])
         raise ValueError(f"{path}: checkpoint is of a different problem (differs in {diff}); "

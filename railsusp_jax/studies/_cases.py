@@ -17,9 +17,10 @@ import numpy as np
 
 from ..control import (K_FRUGAL_RHO, OutputWeights, SwitchingSettings, build_system, check_riccati, lqr_weights,
                        switching_system)
-from ..metrics import (DEFAULT_SUBSTEPS, RAD_S_TO_RPM, RIDE_UNITS, ActuatorDuty, Deflections, EnergyFlows, RideIndices,
+from ..metrics import (DEFAULT_SUBSTEPS, critical_speed, RAD_S_TO_RPM, RIDE_UNITS, ActuatorDuty, Deflections, EnergyFlows, RideIndices,
                        Works, actuator_duty, deflections, electrical_energy, electrical_energy_history, energy,
                        energy_history, eq14_from_works, equivalent_eta, mechanical_works, ride, storage_report)
+from .._errors import NumericalError, UnstableSystemError
 from .._programs import Program
 from ..model import ActuatorParams, VehicleParams
 from ..simulate import Simulation, diffrax_simulator, simulate
@@ -63,9 +64,10 @@ class CaseResult:
 
 
 def _passive_case(p, track, *, engine):
-    """One compiled program: the passive run and its ride and deflections."""
-    sim = simulate(build_system(p, "passive")[0], track, engine=engine)
-    return sim, ride(sim), deflections(sim)
+    """One compiled program: the passive run, its ride and deflections, and A (for the stability check)."""
+    system = build_system(p, "passive")[0]
+    sim = simulate(system, track, engine=engine)
+    return sim, ride(sim), deflections(sim), system.A
 
 
 def _lqr_case(p, track, weights, actuator, voltage_limit, current_limit, eta, mu, *, substeps, engine):
@@ -101,7 +103,16 @@ _SWITCHING = Program("switching_case", _switching_case_run)
 
 def _check_finite(sim: Simulation, what: str) -> None:
     if not np.all(np.isfinite(np.asarray(sim.y))):
-        raise FloatingPointError(f"{what} produced non-finite values (unstable loop or solver failure)")
+        raise NumericalError(f"{what} produced non-finite values (unstable loop or solver failure)")
+
+
+def require_covers_vehicle(track: Track, p: VehicleParams) -> None:
+    """Refuse a track on which the last wheelset never runs (the ride of such a run means nothing)."""
+    length = float(np.asarray(track.distance)[-1] - np.asarray(track.distance)[0]) if len(track.distance) else 0.0
+    span = float(np.max(np.asarray(p.wheelset_offsets)))
+    if length <= span:
+        raise ValueError(f"track {track.name!r}: {length:.2f} m is shorter than the vehicle (wheelset 4 runs "
+                         f"{span:.2f} m behind wheelset 1); give a track longer than {span:.2f} m")
 
 
 def run_case(track: Track, p: VehicleParams, controller: str = "passive", engine: str = "auto", rho=None,
@@ -115,13 +126,21 @@ def run_case(track: Track, p: VehicleParams, controller: str = "passive", engine
     if actuator not in ACTUATORS:
         raise ValueError(f"unknown actuator {actuator!r}; expected 'ideal' or 'electromechanical'")
     em = actuator == "electromechanical"
+    require_covers_vehicle(track, p)
     act = (ActuatorParams() if act is None else act) if em else None
     settings = SwitchingSettings() if switching is None else switching
     eng = "foh" if engine == "auto" else engine
     if controller == "passive":
         if em:
             raise ValueError("--actuator electromechanical needs --controller lqr (or switching)")
-        sim, r, d = _PASSIVE(p, track, engine=engine)
+        sim, r, d, A = _PASSIVE(p, track, engine=engine)
+        re_max = float(np.max(np.linalg.eigvals(np.asarray(A)).real))
+        if re_max >= 0:
+            vc = critical_speed(p)
+            raise UnstableSystemError(
+                f"the passive vehicle is unstable at V = {float(p.speed):g} m/s (max Re = {re_max:.4g} 1/s): its "
+                + (f"linear critical speed is {vc:.1f} m/s; use a lower --speed" if vc is not None
+                   else "critical speed is outside 5-500 m/s") + "; the run would mean nothing")
         _check_finite(sim, "the passive simulation")
         return CaseResult("passive", actuator, sim, r, d, float(p.speed), eng)
     w = OutputWeights.of(rho)
@@ -138,7 +157,7 @@ def run_case(track: Track, p: VehicleParams, controller: str = "passive", engine
     diag = check_riccati(*o["riccati"], o["S"])
     eig = np.linalg.eigvals(np.asarray(o["A"]))
     if np.max(eig.real) >= 0:
-        raise ValueError(f"{'electromechanical ' if em else ''}closed loop is unstable (max Re = "
+        raise UnstableSystemError(f"{'electromechanical ' if em else ''}closed loop is unstable (max Re = "
                          f"{np.max(eig.real):.4g} 1/s); check the weights"
                          + (", PI gains and actuator parameters" if em else ""))
     _check_finite(sim, "the closed-loop simulation")
@@ -165,7 +184,7 @@ def _switching_case(track, p, act, settings, w_o, w_f, substeps) -> CaseResult:
     system = switching_system(p, w_o, w_f, settings, act)
     sim, r, d, t, finite = _SWITCHING(system, track, substeps=substeps)
     if not bool(finite):
-        raise FloatingPointError("the switching simulation produced non-finite values (unstable loop or solver failure)")
+        raise NumericalError("the switching simulation produced non-finite values (unstable loop or solver failure)")
     t = np.asarray(t)
     return CaseResult("switching", "electromechanical" if act is not None else "ideal", sim, r, d, float(p.speed), "diffrax", substeps, w_o, settings.eta, settings.mu,
                       actuator_params=act, storage=(t, np.asarray(sim["storage_J"])),

@@ -48,8 +48,10 @@ def _per_track(m: dict, idx: slice) -> dict:
 def run(tracks, p: VehicleParams | None = None, actuator_model="ideal", eta=0.35, mu=0.0, vary="rho",
         bounds=None, objective="yca", budget=0.0, method="SLSQP", maxiter=200, validate=None, out=None,
         resume=False, progress=None, actuator=None, exact_check=True, limits: Limits | None = None,
-        strict=False, tol=1e-10) -> dict:
-    """Optimise on ``tracks`` (Track objects); JSON-ready result (paper units)."""
+        strict=False, tol=1e-10, force=False) -> dict:
+    """Optimise on ``tracks`` (Track objects); JSON-ready result (paper units).
+
+    ``out`` holding an earlier run is refused unless ``resume`` (continue it) or ``force`` (start over)."""
     if method not in METHODS:
         raise ValueError(f"--method {method!r}: expected one of {METHODS}")
     if resume and out is None:
@@ -61,6 +63,13 @@ def run(tracks, p: VehicleParams | None = None, actuator_model="ideal", eta=0.35
     problem = CoDesignProblem(tuple(tracks), p, space, actuator_model=actuator_model, objective=objective,
                               limits=limits or Limits(), eta=eta, mu=mu, budget=budget)
     checkpoint = None if out is None else Path(out) / "checkpoint.json"
+    if out is not None and not resume and not force:
+        if (Path(out) / "optimize.json").exists():
+            raise ValueError(f"{out}: holds a finished optimisation (optimize.json); --force overwrites it, "
+                             "--resume continues it")
+        if checkpoint.exists():
+            raise ValueError(f"{out}: holds an unfinished optimisation (checkpoint.json); --resume continues it, "
+                             "--force starts over")
     t0 = time.time()
     r = optimize(problem, method, maxiter=maxiter, tol=tol, checkpoint=checkpoint, resume=resume, progress=progress,
                  strict=strict)

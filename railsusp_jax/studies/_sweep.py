@@ -46,10 +46,31 @@ def parse_spec(spec: str) -> tuple[str, np.ndarray]:
         raise ValueError(f"sweep spec {spec!r}: expected PARAM=START:STOP:COUNT[:log]") from None
     if count < 1:
         raise ValueError(f"sweep spec {spec!r}: COUNT must be >= 1")
+    if not (np.isfinite(start) and np.isfinite(stop)):
+        raise ValueError(f"sweep spec {spec!r}: START and STOP must be finite")
     if log and (start <= 0 or stop <= 0):
         raise ValueError(f"sweep spec {spec!r}: a log sweep needs positive bounds")
     vals = np.geomspace(start, stop, count) if log else np.linspace(start, stop, count)
     return name.strip(), vals
+
+
+def _check_values(parsed) -> None:
+    """The grid's values on the host, by the rules of single runs (message names the parameter)."""
+    for name, v in parsed:
+        where = f"sweep {name}"
+        if name in PARAM_INFO:
+            VehicleParams().replace(**{name: np.asarray(v)})  # element-wise range check, names the field
+        elif name in ACTUATOR_INFO:
+            ActuatorParams().replace(**{name: np.asarray(v)})
+        elif name in ("eta", "mu"):
+            if not np.all(np.isfinite(v) & (v >= 0) & (v <= 1)):
+                raise ValueError(f"{where}: values must be in [0, 1], got {v[~((v >= 0) & (v <= 1))][0]:g}")
+        elif name == "c_eq" or name == "rho4":
+            if not np.all(np.isfinite(v) & (v > 0)):
+                raise ValueError(f"{where}: values must be finite and > 0, got {v[~(np.isfinite(v) & (v > 0))][0]:g}")
+        elif name in RHO:
+            if not np.all(np.isfinite(v) & (v >= 0)):
+                raise ValueError(f"{where}: values must be finite and >= 0, got {v[~(np.isfinite(v) & (v >= 0))][0]:g}")
 
 
 def _check_names(names, actuator):
@@ -150,6 +171,7 @@ def run_sweep(specs: list[str], track, p: VehicleParams | None = None, controlle
     parsed = [parse_spec(s) for s in specs]
     names = [n for n, _ in parsed]
     _check_names(names, actuator if controller != "passive" else "ideal")
+    _check_values(parsed)
     if controller == "passive" and any(n in RHO for n in names):
         raise ValueError("rho sweeps need --controller lqr")
     sim_axes = [(n, v) for n, v in parsed if n not in ENERGY_PARAMS]

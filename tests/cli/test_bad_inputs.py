@@ -68,7 +68,7 @@ def test_extreme_speed_is_refused(capsys):
 
 def test_track_shorter_than_the_vehicle(tmp_path, capsys):
     f = tmp_path / "tiny.csv"
-    write_track(make_track([0.0, 0.25, 0.5], [0.0, 1e-3, 0.0], name="tiny"), f)
+    write_track(f, make_track([0.0, 0.25, 0.5], [0.0, 1e-3, 0.0], name="tiny"))
     rc, _, err = run(capsys, "simulate", "--track", str(f), "--json")
     line = one_line_error(err)
     assert rc == 2 and "tiny" in line and "shorter than the vehicle" in line
@@ -148,7 +148,7 @@ def test_constructors_validate():
 def track200(tmp_path_factory):
     t = rs.bundled_track("section1").crop(0.0, 200.0)
     f = tmp_path_factory.mktemp("tracks") / "s200.csv"
-    write_track(t, f)
+    write_track(f, t)
     return f
 
 
@@ -184,7 +184,7 @@ def test_resume_refuses_other_track_content_under_the_same_name(tmp_path, capsys
     run(capsys, *base, "--tracks", str(track200))
     other = tmp_path / track200.name  # same file name, other content
     t = rs.bundled_track("section2").crop(0.0, 200.0)
-    write_track(make_track(t.distance, t.lateral, name="s200"), other)
+    write_track(other, make_track(t.distance, t.lateral, name="s200"))
     rc, _, err = run(capsys, *base, "--tracks", str(other), "--resume")
     line = one_line_error(err)
     assert rc == 2 and "tracks" in line
