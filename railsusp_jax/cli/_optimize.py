@@ -7,7 +7,8 @@ import sys
 from ..design import OptimizationError
 from ..studies import default_validation, run_codesign, summary_text
 from ..track import resolve_track
-from ._common import (actuator, emit, finite, json_parent, positive_int, track_meta, unit_interval, vehicle, vehicle_parent)
+from ._common import (actuator, emit, finite, json_parent, positive_int, track_meta, unit_interval, vehicle,
+                      vehicle_parent)
 
 
 def add_parser(sub):

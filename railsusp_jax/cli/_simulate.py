@@ -6,7 +6,8 @@ from ..control import SwitchingSettings
 from ..metrics import comfort_indices
 from ..studies import case_json, run_case
 from ..track import resolve_track
-from ._common import (actuator, emit, energy_parent, finite, json_parent, positive, positive_int, track_meta, vehicle, vehicle_parent, weights_parent)
+from ._common import (actuator, emit, energy_parent, finite, json_parent, positive, positive_int, track_meta,
+                      vehicle, vehicle_parent, weights_parent)
 
 
 def add_parser(sub):

@@ -8,8 +8,8 @@ from ..control import build_system
 from ..metrics import RIDE_KEYS, RIDE_UNITS, expected_energy_rate, frequency, omega_grid, output_psd, spectral_ride, wd
 from ..model import ActuatorParams
 from ..track import resolve_track
-from ._common import (actuator, emit, energy_parent, json_parent, parse_band, positive, positive_int, vehicle, vehicle_parent)
-                      weights_parent)
+from ._common import (actuator, emit, energy_parent, json_parent, parse_band, positive, positive_int, vehicle,
+                      vehicle_parent, weights_parent)
 
 
 def add_parser(sub):
