@@ -22,12 +22,14 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from .._errors import NumericalError, UnstableSystemError
 from .._programs import Program
 from ..control import K_O_RHO, build_system
 from ..metrics import RIDE_KEYS, eq14_from_works, electrical_from_works
 from ..model import ACTUATOR_INFO, PARAM_INFO, ActuatorParams, VehicleParams
 from ..simulate import simulate
 from ._batch import summarise
+from ._cases import require_covers_vehicle
 
 ENERGY_PARAMS = ("eta", "mu")
 RHO = ("rho1", "rho2", "rho3", "rho4")
@@ -104,7 +106,8 @@ def _point_fn(p: VehicleParams, track, controller: str, actuator: str, names: tu
         out = summarise(simulate(system, track, substeps=substeps if act is not None else 1), act)
         extra = ("A_plus", "A_minus") if controller != "passive" else ()
         extra += ("P_plus", "P_minus") if act is not None else ()
-        return {k: out[k] for k in keys + extra}
+        # the loop's spectral abscissa: an unstable design's run means nothing and is refused on the host
+        return {**{k: out[k] for k in keys + extra}, "max_real_part": jnp.max(jnp.linalg.eigvals(system.A).real)}
 
     return f
 
@@ -160,6 +163,25 @@ def run_batch(points: np.ndarray, runner, sharding, chunk: int) -> dict:
     return {k: np.concatenate([o[k] for o in outs]) for k in outs[0]}
 
 
+def _refuse_meaningless(res: dict, idx, names, points, controller) -> None:
+    """An unstable design (or a non-finite result) in a sweep is an error naming the design, not a row."""
+    if not res:
+        return
+    bad_re = np.asarray(res["max_real_part"]) >= 0
+    bad_nan = ~np.all(np.stack([np.isfinite(np.asarray(v, dtype=float)).reshape(len(bad_re), -1).all(axis=1)
+                                for v in res.values()]), axis=0)
+    for kind, bad in (("unstable", bad_re), ("non-finite", bad_nan)):
+        if np.any(bad):
+            j = int(np.flatnonzero(bad)[0])
+            design = ", ".join(f"{n} = {v:g}" for n, v in zip(names, points[idx[j]])) or "the base design"
+            what = ("the passive vehicle" if controller == "passive" else "the closed loop")
+            detail = (f"{what} is unstable (max Re = {float(res['max_real_part'][j]):.4g} 1/s)" if kind == "unstable"
+                      else "the run produced non-finite values")
+            raise UnstableSystemError(f"sweep design {int(idx[j])} ({design}): {detail}; "
+                                      f"{int(np.sum(bad))} of {len(bad)} designs affected") if kind == "unstable" \
+                else NumericalError(f"sweep design {int(idx[j])} ({design}): {detail}")
+
+
 def run_sweep(specs: list[str], track, p: VehicleParams | None = None, controller: str = "lqr",
               actuator: str = "ideal", eta: float = 0.35, mu: float = 0.0, chunk: int = 16,
               devices=None, substeps: int | None = None, process_slice: tuple[int, int] | None = None) -> dict:
@@ -172,6 +194,7 @@ def run_sweep(specs: list[str], track, p: VehicleParams | None = None, controlle
     names = [n for n, _ in parsed]
     _check_names(names, actuator if controller != "passive" else "ideal")
     _check_values(parsed)
+    require_covers_vehicle(track, p)
     if controller == "passive" and any(n in RHO for n in names):
         raise ValueError("rho sweeps need --controller lqr")
     sim_axes = [(n, v) for n, v in parsed if n not in ENERGY_PARAMS]
@@ -188,6 +211,7 @@ def run_sweep(specs: list[str], track, p: VehicleParams | None = None, controlle
     runner, sharding = batched_runner(p, track, controller, actuator, sim_names, sub, devices)
     pts = sim_points[idx] if sim_points.shape[1] else np.zeros((len(idx), 0))
     res = run_batch(pts if len(pts) else np.zeros((1, 0)), runner, sharding, chunk) if len(idx) else {}
+    _refuse_meaningless(res, idx, sim_names, sim_points, controller)
     rows = []
     for j, i in enumerate(idx):
         base = {n: float(v) for n, v in zip(sim_names, sim_points[i])}

@@ -199,3 +199,9 @@ def test_corrupt_checkpoint_is_refused_naming_the_file(tmp_path, capsys, track20
     rc, _, err = run(capsys, *base, "--resume")
     line = one_line_error(err)
     assert rc == 2 and "checkpoint.json" in line
+
+
+def test_sweep_refuses_unstable_designs_naming_them(capsys):
+    rc, out, err = run(capsys, "sweep", "speed=100:140:3", "--track", "section1", "--controller", "passive", "--json")
+    line = one_line_error(err)
+    assert rc == 3 and "speed = 140" in line and "unstable" in line and out == ""
