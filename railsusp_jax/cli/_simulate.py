@@ -69,7 +69,7 @@ def run(args) -> int:
                    voltage_limit=args.voltage_limit, current_limit=args.current_limit, switching=sw)
     out = case_json(res)
     out["track"] = track_meta(track)
-    if res.controller != "switching" and res.actuator == "ideal":
+    if res.controller != "switching" and res.actuator == "ideal" and res.sim is not None:
         out["comfort"] = comfort_indices(res.sim)
     emit(out, args.json, _text(out, args, track, p))
     return 0

@@ -12,6 +12,7 @@ from ._energy import (EnergyFlows, Works, actuator_signals, cumulative_trapezoid
                       mechanical_works, trapezoid, works_of_power)
 from ._frequency import (expected_energy_rate, frequency_response, omega_grid, output_psd, spectral_ride,
                          track_psd_time, track_psd_time_from_track)
+from ._long import LONG_CHUNK, LONG_SAMPLES, LongRunSummary, long_run_summary
 from ._modes import critical_speed, eigen, max_real_part, modal_table, modes_report
 from ._ride import (RIDE_KEYS, RIDE_UNITS, Deflections, RideIndices, absmax, deflections, ks_max, ride, ride_indices,
                     ride_report, rms)
@@ -28,7 +29,7 @@ __all__ = [
     "mechanical_works", "trapezoid", "works_of_power",
     "expected_energy_rate", "frequency_response", "omega_grid", "output_psd", "spectral_ride", "track_psd_time",
     "track_psd_time_from_track",
-    "critical_speed", "eigen", "max_real_part", "modal_table", "modes_report",
+    "LONG_CHUNK", "LONG_SAMPLES", "LongRunSummary", "long_run_summary", "critical_speed", "eigen", "max_real_part", "modal_table", "modes_report",
     "RIDE_KEYS", "RIDE_UNITS", "Deflections", "RideIndices", "absmax", "deflections", "ks_max", "ride", "ride_indices",
     "ride_report", "rms", "stability_measures", "storage_report", "switch_times",
 ]

@@ -17,9 +17,10 @@ import numpy as np
 
 from ..control import (K_FRUGAL_RHO, OutputWeights, SwitchingSettings, build_system, check_riccati, lqr_weights,
                        switching_system)
-from ..metrics import (DEFAULT_SUBSTEPS, critical_speed, RAD_S_TO_RPM, RIDE_UNITS, ActuatorDuty, Deflections, EnergyFlows, RideIndices,
-                       Works, actuator_duty, deflections, electrical_energy, electrical_energy_history, energy,
-                       energy_history, eq14_from_works, equivalent_eta, mechanical_works, ride, storage_report)
+from ..metrics import (DEFAULT_SUBSTEPS, LONG_SAMPLES, RAD_S_TO_RPM, RIDE_UNITS, ActuatorDuty, Deflections,
+                       EnergyFlows, RideIndices, Works, actuator_duty, critical_speed, deflections, electrical_energy,
+                       electrical_energy_history, electrical_from_works, energy, energy_history, eq14_from_works,
+                       equivalent_eta, long_run_summary, mechanical_works, ride, storage_report)
 from .._errors import NumericalError, UnstableSystemError
 from .._programs import Program
 from ..model import ActuatorParams, VehicleParams
@@ -40,7 +41,7 @@ class CaseResult:
 
     controller: str
     actuator: str
-    sim: Simulation
+    sim: Simulation | None  #: None for a long track run in chunks (metrics.long_run_summary)
     ride: RideIndices
     deflections: Deflections
     speed: float
@@ -130,6 +131,14 @@ def run_case(track: Track, p: VehicleParams, controller: str = "passive", engine
     act = (ActuatorParams() if act is None else act) if em else None
     settings = SwitchingSettings() if switching is None else switching
     eng = "foh" if engine == "auto" else engine
+    sub_run = (DEFAULT_SUBSTEPS if em else 1) if substeps is None else substeps
+    n_samples = (len(track.distance) - 1) * (1 if controller == "passive" else sub_run) + 1
+    if n_samples > LONG_SAMPLES:
+        if controller == "switching" or voltage_limit is not None or current_limit is not None or eng == "diffrax":
+            raise ValueError(f"track {track.name!r}: {n_samples} samples; the diffrax engine (switching, limits) "
+                             f"keeps the whole run in memory and takes at most {LONG_SAMPLES}: crop the track "
+                             "(Track.crop) or use the FOH cases (passive, lqr) that run long tracks in chunks")
+        return _long_case(track, p, controller, rho, eta, mu, act, sub_run, settings)
     if controller == "passive":
         if em:
             raise ValueError("--actuator electromechanical needs --controller lqr (or switching)")
@@ -176,6 +185,54 @@ def run_case(track: Track, p: VehicleParams, controller: str = "passive", engine
                       duty=o["duty"], actuator_params=act, storage=(t, settings.E_ini + W_t), settings=settings,
                       closed_loop=cl, limits={"voltage_V": voltage_limit, "current_A": current_limit},
                       works=o["works"], equivalent_eta=float(o["equivalent_eta"]))
+
+
+def _require_stable(A, what: str, p) -> np.ndarray:
+    eig = np.linalg.eigvals(np.asarray(A))
+    if np.max(eig.real) >= 0:
+        vc = critical_speed(p) if what == "the passive vehicle" else None
+        raise UnstableSystemError(f"{what} is unstable at V = {float(p.speed):g} m/s (max Re = {np.max(eig.real):.4g} 1/s)"
+                                  + (f"; its linear critical speed is {vc:.1f} m/s" if vc is not None else ""))
+    return eig
+
+
+def _long_case(track, p, controller, rho, eta, mu, act, substeps, settings) -> CaseResult:
+    """A case on a track too long to keep the run in memory: metrics.long_run_summary (chunks, state
+    carried across); ``sim`` is None and the storage history has one point per chunk."""
+    em = act is not None
+    if controller == "passive":
+        if em:
+            raise ValueError("--actuator electromechanical needs --controller lqr (or switching)")
+        system, sol = build_system(p, "passive")
+        _require_stable(system.A, "the passive vehicle", p)
+        s = long_run_summary(system, track, substeps=1)
+        return CaseResult("passive", "ideal", None, s.ride, s.deflections, float(p.speed), "foh-chunked")
+    w = OutputWeights.of(rho)
+    system, sol = build_system(p, "lqr", w, act)
+    diag = check_riccati(*lqr_weights(sol.plant, sol.weights), sol.S)
+    eig = _require_stable(system.A, ("electromechanical " if em else "") + "closed loop", p)
+    s = long_run_summary(system, track, substeps=substeps, actuator=act)
+    for v in (s.ride.yca, s.works.plus, s.works.minus):
+        if not np.isfinite(float(v)):
+            raise NumericalError("the long run produced non-finite values")
+    wc = np.asarray(s.works_chunks)
+    t = np.concatenate([[0.0], np.asarray(s.t_chunks)])
+    cl = {"max_real_part": float(np.max(eig.real)), "riccati_residual": diag["residual"]}
+    if not em:
+        W_t = np.concatenate([[0.0], np.asarray(eq14_from_works(wc[:, 0], wc[:, 1], eta, mu).W)])
+        return CaseResult("lqr", "ideal", None, s.ride, s.deflections, float(p.speed), "foh-chunked", substeps, w,
+                          eta, mu, energy=eq14_from_works(s.works.plus, s.works.minus, eta, mu),
+                          storage=(t, settings.E_ini + W_t), settings=settings, closed_loop=cl, works=s.works)
+    W_t = np.concatenate([[0.0], np.asarray(electrical_from_works(wc[:, 2], wc[:, 3], mu).W)])
+    osc = eig[np.abs(eig.imag) > 2 * np.pi * 100]
+    cl.update(states=int(eig.size), actuator_modes_hz=sorted({round(float(abs(z.imag)) / (2 * np.pi), 1) for z in osc}),
+              note="linear loop")
+    elec = electrical_from_works(s.electrical.plus, s.electrical.minus, mu)
+    return CaseResult("lqr", "electromechanical", None, s.ride, s.deflections, float(p.speed), "foh-chunked", substeps,
+                      w, eta, mu, energy=eq14_from_works(s.works.plus, s.works.minus, eta, mu), electrical=elec,
+                      duty=s.duty, actuator_params=act, storage=(t, settings.E_ini + W_t), settings=settings,
+                      closed_loop=cl, limits={"voltage_V": None, "current_A": None}, works=s.works,
+                      equivalent_eta=float(equivalent_eta(elec.W, s.works.plus, s.works.minus, mu)))
 
 
 def _switching_case(track, p, act, settings, w_o, w_f, substeps) -> CaseResult:
