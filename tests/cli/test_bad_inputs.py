@@ -116,13 +116,25 @@ def test_unwritable_and_directory_outputs(tmp_path, capsys):
     d.mkdir()
     os.chmod(d, stat.S_IRUSR | stat.S_IXUSR)
     try:
-        if os.access(d, os.W_OK):  # running as root: permissions do not bind
-            pytest.skip("permission bits do not apply to this user")
+        if os.access(d, os.W_OK):  # running as root: permission bits do not bind; sysfs refuses new files
+            if not os.path.isdir("/sys") or os.access("/sys", os.W_OK) and _can_create("/sys"):
+                pytest.skip("no read-only folder available to this user")
+            d = type(tmp_path)("/sys")
         rc, _, err = run(capsys, "track", "synth", "--length", "300", "--out", str(d / "t.csv"))
         line = one_line_error(err)
-        assert rc == 2 and str(d) in line
+        assert rc == 2 and str(d) in line and not (d / "t.csv").exists()
     finally:
-        os.chmod(d, stat.S_IRWXU)
+        os.chmod(tmp_path / "ro", stat.S_IRWXU)
+
+
+def _can_create(folder) -> bool:
+    try:
+        fd = os.open(os.path.join(folder, ".railsusp-probe"), os.O_CREAT | os.O_WRONLY)
+    except OSError:
+        return False
+    os.close(fd)
+    os.unlink(os.path.join(folder, ".railsusp-probe"))
+    return True
 
 
 def test_output_onto_a_directory(tmp_path, capsys):
@@ -205,3 +217,18 @@ def test_sweep_refuses_unstable_designs_naming_them(capsys):
     rc, out, err = run(capsys, "sweep", "speed=100:140:3", "--track", "section1", "--controller", "passive", "--json")
     line = one_line_error(err)
     assert rc == 3 and "speed = 140" in line and "unstable" in line and out == ""
+
+
+@pytest.mark.parametrize("command,module,attr", [
+    (["simulate", "--track", "section1"], "_simulate", "run_case"),
+    (["sweep", "rho4=1e-11:1e-10:4", "--track", "section1", "--json"], "_sweep", "run_sweep"),
+])
+def test_ctrl_c_in_simulate_and_sweep_exits_130(capsys, monkeypatch, command, module, attr):
+    import importlib
+    mod = importlib.import_module(f"railsusp_jax.cli.{module}")
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(mod, attr, interrupted)
+    rc, out, err = run(capsys, *command)
+    assert rc == 130 and "interrupted" in one_line_error(err) and out == ""
