@@ -248,7 +248,9 @@ def solve(problem: CoDesignProblem, eta=None, mu=None, budget=None, x0=None, met
         v = ev.value(x)
         entry = {"iteration": len(history), "objective": float(v[0]), "max_violation": float(max(0.0, v[1:].max())),
                  "x": [float(t) for t in x], "design": space.describe(x, problem.actuator_model),
-                 "evaluations": ev.calls, "jacobians": ev.jacobians, "seconds": time.time() - t0}
+                 "evaluations": ev.calls, "jacobians": ev.jacobians, "seconds": time.time() - t0,
+                 # an unstable/non-finite trial point the evaluator replaced by a huge penalty (not a design)
+                 "rejected": bool(ev._entry(x, False)[2])}
         history.append(entry)
         if checkpoint is not None:
             save_json(checkpoint, {"signature": sig, "x": entry["x"], "history": history, "finished": final})

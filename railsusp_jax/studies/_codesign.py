@@ -152,7 +152,8 @@ def plot_convergence(res: dict, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    h = res["history"]
+    h = [e for e in res["history"] if not e.get("rejected", False)]  # penalised trial points would squash the curves
+    n_rejected = len(res["history"]) - len(h)
     it = [e["iteration"] for e in h]
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.8))
     ax[0].plot(it, [e["objective"] for e in h], "o-", label="optimiser")
@@ -166,8 +167,9 @@ def plot_convergence(res: dict, path) -> None:
     ax[1].set_xlabel("iteration")
     ax[1].set_ylabel("max constraint violation (normalised)")
     syn = " (synthetic stand-in tracks)" if res.get("note") else ""
+    rej = f"; {n_rejected} rejected (unstable) trial iterate(s) not shown" if n_rejected else ""
     fig.suptitle(f"{res['solver']['method']} on {', '.join(res['tracks'])}, {res['actuator_model']}, "
-                 f"eta {res['eta']:.2f}, mu {res['mu']:.2f}{syn}")
+                 f"eta {res['eta']:.2f}, mu {res['mu']:.2f}{syn}{rej}")
     fig.tight_layout()
     save_figure(fig, path)
     plt.close(fig)
