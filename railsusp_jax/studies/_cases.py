@@ -131,25 +131,19 @@ def run_case(track: Track, p: VehicleParams, controller: str = "passive", engine
     act = (ActuatorParams() if act is None else act) if em else None
     settings = SwitchingSettings() if switching is None else switching
     eng = "foh" if engine == "auto" else engine
-    sub_run = (DEFAULT_SUBSTEPS if em else 1) if substeps is None else substeps
-    n_samples = (len(track.distance) - 1) * (1 if controller == "passive" else sub_run) + 1
+    sub = (DEFAULT_SUBSTEPS if em else 1) if substeps is None else substeps
+    n_samples = (len(track.distance) - 1) * (1 if controller == "passive" else sub) + 1
     if n_samples > LONG_SAMPLES:
         if controller == "switching" or voltage_limit is not None or current_limit is not None or eng == "diffrax":
             raise ValueError(f"track {track.name!r}: {n_samples} samples; the diffrax engine (switching, limits) "
                              f"keeps the whole run in memory and takes at most {LONG_SAMPLES}: crop the track "
                              "(Track.crop) or use the FOH cases (passive, lqr) that run long tracks in chunks")
-        return _long_case(track, p, controller, rho, eta, mu, act, sub_run, settings)
+        return _long_case(track, p, controller, rho, eta, mu, act, sub, settings)
     if controller == "passive":
         if em:
             raise ValueError("--actuator electromechanical needs --controller lqr (or switching)")
         sim, r, d, A = _PASSIVE(p, track, engine=engine)
-        re_max = float(np.max(np.linalg.eigvals(np.asarray(A)).real))
-        if re_max >= 0:
-            vc = critical_speed(p)
-            raise UnstableSystemError(
-                f"the passive vehicle is unstable at V = {float(p.speed):g} m/s (max Re = {re_max:.4g} 1/s): its "
-                + (f"linear critical speed is {vc:.1f} m/s; use a lower --speed" if vc is not None
-                   else "critical speed is outside 5-500 m/s") + "; the run would mean nothing")
+        _require_stable(A, "the passive vehicle", p)
         _check_finite(sim, "the passive simulation")
         return CaseResult("passive", actuator, sim, r, d, float(p.speed), eng)
     w = OutputWeights.of(rho)
@@ -159,16 +153,11 @@ def run_case(track: Track, p: VehicleParams, controller: str = "passive", engine
     limited = voltage_limit is not None or current_limit is not None
     if limited and not em:
         raise ValueError("--voltage-limit/--current-limit need --actuator electromechanical")
-    sub = (DEFAULT_SUBSTEPS if em else 1) if substeps is None else substeps
     o = _LQR(p, track, w, act, voltage_limit, current_limit, eta, mu, substeps=sub, engine=engine)
     sim = o["sim"]
     # host-side Riccati diagnostics of the one solve (raises RiccatiError on a bad one)
     diag = check_riccati(*o["riccati"], o["S"])
-    eig = np.linalg.eigvals(np.asarray(o["A"]))
-    if np.max(eig.real) >= 0:
-        raise UnstableSystemError(f"{'electromechanical ' if em else ''}closed loop is unstable (max Re = "
-                         f"{np.max(eig.real):.4g} 1/s); check the weights"
-                         + (", PI gains and actuator parameters" if em else ""))
+    eig = _require_stable(o["A"], f"the {'electromechanical ' if em else ''}closed loop", p)
     _check_finite(sim, "the closed-loop simulation")
     cl = {"max_real_part": float(np.max(eig.real)), "riccati_residual": diag["residual"]}
     t = sim.valid(np.asarray(o["t"]))
@@ -176,10 +165,7 @@ def run_case(track: Track, p: VehicleParams, controller: str = "passive", engine
     if not em:
         return CaseResult("lqr", actuator, sim, o["ride"], o["deflections"], float(p.speed), eng, sub, w, eta, mu,
                           energy=o["energy"], storage=(t, settings.E_ini + W_t), settings=settings, closed_loop=cl)
-    osc = eig[np.abs(eig.imag) > 2 * np.pi * 100]
-    cl.update(states=int(eig.size), actuator_modes_hz=sorted({round(float(abs(z.imag)) / (2 * np.pi), 1)
-                                                              for z in osc}),
-              note="eigenvalues of the unsaturated (linear) loop" if limited else "linear loop")
+    cl.update(_actuator_modes(eig), note="eigenvalues of the unsaturated (linear) loop" if limited else "linear loop")
     return CaseResult("lqr", actuator, sim, o["ride"], o["deflections"], float(p.speed),
                       "diffrax" if limited else "foh", sub, w, eta, mu, energy=o["energy"], electrical=o["electrical"],
                       duty=o["duty"], actuator_params=act, storage=(t, settings.E_ini + W_t), settings=settings,
@@ -188,12 +174,25 @@ def run_case(track: Track, p: VehicleParams, controller: str = "passive", engine
 
 
 def _require_stable(A, what: str, p) -> np.ndarray:
+    """Eigenvalues of A; an unstable vehicle or loop is refused (for the passive vehicle with its critical speed)."""
     eig = np.linalg.eigvals(np.asarray(A))
     if np.max(eig.real) >= 0:
-        vc = critical_speed(p) if what == "the passive vehicle" else None
-        raise UnstableSystemError(f"{what} is unstable at V = {float(p.speed):g} m/s (max Re = {np.max(eig.real):.4g} 1/s)"
-                                  + (f"; its linear critical speed is {vc:.1f} m/s" if vc is not None else ""))
+        if what == "the passive vehicle":
+            vc = critical_speed(p)
+            hint = (f"its linear critical speed is {vc:.1f} m/s; use a lower --speed" if vc is not None
+                    else "its critical speed is outside 5-500 m/s")
+        else:
+            hint = "check the weights" + (", PI gains and actuator parameters" if "electromechanical" in what else "")
+        raise UnstableSystemError(f"{what} is unstable at V = {float(p.speed):g} m/s (max Re = "
+                                  f"{np.max(eig.real):.4g} 1/s): {hint}; the run would mean nothing")
     return eig
+
+
+def _actuator_modes(eig) -> dict:
+    """State count and the lightly damped actuator modes (|Im| > 100 Hz) of an electromechanical loop."""
+    osc = eig[np.abs(eig.imag) > 2 * np.pi * 100]
+    return {"states": int(eig.size), "actuator_modes_hz": sorted({round(float(abs(z.imag)) / (2 * np.pi), 1)
+                                                                  for z in osc})}
 
 
 def _long_case(track, p, controller, rho, eta, mu, act, substeps, settings) -> CaseResult:
@@ -210,7 +209,7 @@ def _long_case(track, p, controller, rho, eta, mu, act, substeps, settings) -> C
     w = OutputWeights.of(rho)
     system, sol = build_system(p, "lqr", w, act)
     diag = check_riccati(*lqr_weights(sol.plant, sol.weights), sol.S)
-    eig = _require_stable(system.A, ("electromechanical " if em else "") + "closed loop", p)
+    eig = _require_stable(system.A, f"the {'electromechanical ' if em else ''}closed loop", p)
     s = long_run_summary(system, track, substeps=substeps, actuator=act)
     for v in (s.ride.yca, s.works.plus, s.works.minus):
         if not np.isfinite(float(v)):
@@ -224,9 +223,7 @@ def _long_case(track, p, controller, rho, eta, mu, act, substeps, settings) -> C
                           eta, mu, energy=eq14_from_works(s.works.plus, s.works.minus, eta, mu),
                           storage=(t, settings.E_ini + W_t), settings=settings, closed_loop=cl, works=s.works)
     W_t = np.concatenate([[0.0], np.asarray(electrical_from_works(wc[:, 2], wc[:, 3], mu).W)])
-    osc = eig[np.abs(eig.imag) > 2 * np.pi * 100]
-    cl.update(states=int(eig.size), actuator_modes_hz=sorted({round(float(abs(z.imag)) / (2 * np.pi), 1) for z in osc}),
-              note="linear loop")
+    cl.update(_actuator_modes(eig), note="linear loop")
     elec = electrical_from_works(s.electrical.plus, s.electrical.minus, mu)
     return CaseResult("lqr", "electromechanical", None, s.ride, s.deflections, float(p.speed), "foh-chunked", substeps,
                       w, eta, mu, energy=eq14_from_works(s.works.plus, s.works.minus, eta, mu), electrical=elec,

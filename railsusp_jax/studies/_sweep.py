@@ -56,23 +56,24 @@ def parse_spec(spec: str) -> tuple[str, np.ndarray]:
     return name.strip(), vals
 
 
+#: host-side rules of the swept quantities that are not fields of VehicleParams / ActuatorParams
+_VALUE_RULES = {"eta": ("in [0, 1]", lambda v: (v >= 0) & (v <= 1)), "mu": ("in [0, 1]", lambda v: (v >= 0) & (v <= 1)),
+                "c_eq": ("finite and > 0", lambda v: v > 0), "rho4": ("finite and > 0", lambda v: v > 0),
+                **{r: ("finite and >= 0", lambda v: v >= 0) for r in RHO[:3]}}
+
+
 def _check_values(parsed) -> None:
     """The grid's values on the host, by the rules of single runs (message names the parameter)."""
     for name, v in parsed:
-        where = f"sweep {name}"
         if name in PARAM_INFO:
             VehicleParams().replace(**{name: np.asarray(v)})  # element-wise range check, names the field
         elif name in ACTUATOR_INFO:
             ActuatorParams().replace(**{name: np.asarray(v)})
-        elif name in ("eta", "mu"):
-            if not np.all(np.isfinite(v) & (v >= 0) & (v <= 1)):
-                raise ValueError(f"{where}: values must be in [0, 1], got {v[~((v >= 0) & (v <= 1))][0]:g}")
-        elif name == "c_eq" or name == "rho4":
-            if not np.all(np.isfinite(v) & (v > 0)):
-                raise ValueError(f"{where}: values must be finite and > 0, got {v[~(np.isfinite(v) & (v > 0))][0]:g}")
-        elif name in RHO:
-            if not np.all(np.isfinite(v) & (v >= 0)):
-                raise ValueError(f"{where}: values must be finite and >= 0, got {v[~(np.isfinite(v) & (v >= 0))][0]:g}")
+        elif name in _VALUE_RULES:
+            rule, ok = _VALUE_RULES[name]
+            bad = ~(np.isfinite(v) & ok(v))
+            if np.any(bad):
+                raise ValueError(f"sweep {name}: values must be {rule}, got {v[bad][0]:g}")
 
 
 def _check_names(names, actuator):
@@ -167,19 +168,21 @@ def _refuse_meaningless(res: dict, idx, names, points, controller) -> None:
     """An unstable design (or a non-finite result) in a sweep is an error naming the design, not a row."""
     if not res:
         return
-    bad_re = np.asarray(res["max_real_part"]) >= 0
-    bad_nan = ~np.all(np.stack([np.isfinite(np.asarray(v, dtype=float)).reshape(len(bad_re), -1).all(axis=1)
-                                for v in res.values()]), axis=0)
-    for kind, bad in (("unstable", bad_re), ("non-finite", bad_nan)):
-        if np.any(bad):
-            j = int(np.flatnonzero(bad)[0])
-            design = ", ".join(f"{n} = {v:g}" for n, v in zip(names, points[idx[j]])) or "the base design"
-            what = ("the passive vehicle" if controller == "passive" else "the closed loop")
-            detail = (f"{what} is unstable (max Re = {float(res['max_real_part'][j]):.4g} 1/s)" if kind == "unstable"
-                      else "the run produced non-finite values")
-            raise UnstableSystemError(f"sweep design {int(idx[j])} ({design}): {detail}; "
-                                      f"{int(np.sum(bad))} of {len(bad)} designs affected") if kind == "unstable" \
-                else NumericalError(f"sweep design {int(idx[j])} ({design}): {detail}")
+    re_max = np.asarray(res["max_real_part"])
+    finite = np.all([np.isfinite(np.asarray(v, dtype=float)).reshape(len(re_max), -1).all(axis=1)
+                     for v in res.values()], axis=0)
+
+    def design(j):
+        return f"sweep design {int(idx[j])} ({', '.join(f'{n} = {v:g}' for n, v in zip(names, points[idx[j]])) or 'the base design'})"
+
+    unstable = re_max >= 0
+    if np.any(unstable):
+        j = int(np.flatnonzero(unstable)[0])
+        what = "the passive vehicle" if controller == "passive" else "the closed loop"
+        raise UnstableSystemError(f"{design(j)}: {what} is unstable (max Re = {re_max[j]:.4g} 1/s); "
+                                  f"{int(np.sum(unstable))} of {len(re_max)} designs affected")
+    if not np.all(finite):
+        raise NumericalError(f"{design(int(np.flatnonzero(~finite)[0]))}: the run produced non-finite values")
 
 
 def run_sweep(specs: list[str], track, p: VehicleParams | None = None, controller: str = "lqr",
