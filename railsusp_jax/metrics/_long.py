@@ -56,7 +56,6 @@ def _inputs(track, offsets, k0, L, ds, s0):
 @eqx.filter_jit
 def _stream(system: LTISystem, track, substeps: int, chunk: int, em: bool):
     names = system.outputs
-    rows = [names.index(n) for n in names]
     C, D = system.C, system.D
     extra = []
     if em:  # U - f_demand (force tracking error) as two more linear outputs
