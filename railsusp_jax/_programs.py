@@ -10,7 +10,9 @@ only remaining work is loading the compiled executable from the compilation cach
 The artefact is keyed on the program name, the package's source (a change to any module
 invalidates every artefact), the jax/jaxlib versions, the argument tree, shapes, dtypes
 and the static arguments. With no cache directory (library use, the default), a Program
-is ``jax.jit`` of the same function: one path either way.
+is ``jax.jit`` of the same function: one path either way. Called with traced arguments
+(inside a caller's ``jit``, ``grad`` or ``vmap``) a Program always runs the plain function,
+so every transformation applies whether or not the disk cache is on.
 
 A program's output may be any tree of arrays, dicts, lists, tuples, None and equinox
 modules (results, systems); its skeleton (classes and static fields) is stored with the
@@ -20,6 +22,7 @@ artefact and the output rebuilt without tracing.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import pickle
 from pathlib import Path
@@ -93,6 +96,7 @@ class Program:
     def __init__(self, name: str, fn):
         self.name, self.fn = name, fn
         self._memo: dict = {}
+        self._traced: dict = {}
 
     def _flat_fn(self, treedef, static, box):
         def flat(*leaves):
@@ -111,6 +115,13 @@ class Program:
             hash(memo_key)
         except TypeError:  # unhashable static data (e.g. a dict in a static field): key by its text
             memo_key = repr((str(treedef), avals, sorted(static.items())))
+        if any(isinstance(v, jax.core.Tracer) for v in leaves):
+            # Inside a caller's jit/grad/vmap: an exported program has no batching or
+            # differentiation rules, so compose the plain function (jitted once per signature).
+            fn = self._traced.get(memo_key)
+            if fn is None:
+                fn = self._traced[memo_key] = jax.jit(functools.partial(self.fn, **static))
+            return fn(*args)
         entry = self._memo.get(memo_key)
         if entry is None:
             key = hashlib.sha256(repr((self.name, _source_hash(), str(treedef), [(s, str(d)) for s, d in avals],

@@ -1,8 +1,19 @@
 """Shared fixtures. Helpers shared by tests live in tests/_helpers.py (``from tests._helpers import ...``):
 tests/ is a package, so test files of the same name in different folders do not clash."""
 
+import atexit
+import os
+import shutil
+import tempfile
+
 import jax
 import pytest
+
+# Tests that call the CLI in-process switch on its compilation and program caches for the
+# whole session; keep them in a fresh folder (a cold cache, as on CI) rather than ~/.cache.
+if "RAILSUSP_CACHE_DIR" not in os.environ:
+    os.environ["RAILSUSP_CACHE_DIR"] = tempfile.mkdtemp(prefix="railsusp-test-cache-")
+    atexit.register(shutil.rmtree, os.environ["RAILSUSP_CACHE_DIR"], ignore_errors=True)
 
 jax.config.update("jax_enable_x64", True)
 
