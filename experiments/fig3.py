@@ -54,7 +54,11 @@ def run(out_dir, quick=False, progress=print):
         x0 = _crossover(xs, Ep, Em)
         data[label] = {"x": xs.tolist(), f"rms_{idx}": rms.tolist(), "E_plus": Ep.tolist(), "E_minus": Em.tolist(),
                        "crossover": x0, "passive_rms": float(pas[idx]) * 1e3}
-        rows.append([label, "none in range" if x0 is None else f"{x0:.3g}", PAPER_CROSSOVER[label]])
+        W = Ep + Em
+        side = ("everywhere" if np.all(W <= 0) else "nowhere" if np.all(W > 0)
+                else "below" if W[0] <= 0 else "above")
+        data[label]["self_powered_side"] = side
+        rows.append([label, "none in range" if x0 is None else f"{x0:.3g}", side, PAPER_CROSSOVER[label]])
         ax.plot(xs, rms, "b-o", ms=3, label="active RMS")
         ax.axhline(float(pas[idx]) * 1e3, color="b", ls="--", label="passive RMS")
         ax.set_xlabel(label if label != "rho4" else "rho4 (N$^{-2}$)")
@@ -77,6 +81,9 @@ def run(out_dir, quick=False, progress=print):
     save_figure(fig, out_dir / "fig3.png")
     plt.close(fig)
     save_json(out_dir / "fig3.json", data)
-    md = ("Crossover where E+ = |E-| (W = 0); below it the design is self-powered.\n\n"
-          + md_table(["weight", "ours", "paper"], rows) + "\n\n![fig3](fig3/fig3.png)")
-    return {"markdown": md, "data": data, "summary": {"crossover": {k: v["crossover"] for k, v in data.items()}}}
+    md = ("Crossover where E+ = |E-| (W = 0); the design is self-powered on the side where |E-| exceeds E+ "
+          "(computed from the sweep: lighter ride weights or a heavier force weight ask for less force).\n\n"
+          + md_table(["weight", "ours", "self-powered", "paper"], rows) + "\n\n![fig3](fig3/fig3.png)")
+    return {"markdown": md, "data": data, "summary": {"crossover": {k: v["crossover"] for k, v in data.items()},
+                                                 "self_powered_side": {k: v["self_powered_side"] for k, v in data.items()},
+                                                 "paper_crossover": dict(PAPER_CROSSOVER)}}

@@ -49,14 +49,17 @@ def run(out_dir, quick=False, progress=print):
     fig, ax = plt.subplots(figsize=(7, 4.8))
     data, rows = {}, []
     base = ActuatorParams()
-    for name, color in zip(("section1", "section2", "section3"), ("C0", "C1", "C2")):
+    styles = (("C0", ":", "o"), ("C1", "--", "s"), ("C2", "-.", "D"))
+    for name, (color, ls, marker) in zip(("section1", "section2", "section3"), styles):
         progress(name)
         t = bundled_padded(name)
         res = lqr_result(p, t, jnp.asarray(K_O_RHO))
         Wc = np.asarray(_eq17_curve(jnp.asarray(c_grid), res))
         c0 = c_eq_at_zero_energy(res, mu=0.0)
-        ax.semilogx(c_grid, Wc, color=color, label=f"{name}: eq (17), W = 0 at {c0:.3g}")
-        ax.axvline(c0, color=color, ls=":")
+        ax.semilogx(c_grid, Wc, color=color, label=f"{name}: eq (17)")
+        ax.axvline(c0, color=color, ls=ls, lw=1.2)
+        ax.plot([c0], [0.0], marker=marker, color=color, ms=7, mfc="none", mew=1.5, ls="none",
+                label=f"{name}: threshold {c0:.4g}")
         # full electromechanical model at a few c_eq, set through the screw pitch n = k_t / sqrt(c_eq r_arm)
         # (motor k_t, k_e, r_arm as Table VI; ActuatorParams.with_c_eq)
         full = []
@@ -88,6 +91,10 @@ def run(out_dir, quick=False, progress=print):
           + ("The full DC-motor/ball-screw check (c_eq set through the screw pitch n) runs in full mode only. "
              if quick else
              "Triangles: the full DC-motor/ball-screw model on section1, with c_eq set through the screw pitch "
-             "n = k_t / sqrt(c_eq r_arm) (k_t, r_arm of Table VI). " + _unstable_note(data)) + "\n\n"
+             "n = k_t / sqrt(c_eq r_arm) (k_t, r_arm of Table VI). They do not follow the eq (17) curve "
+             "monotonically: moving n changes more than c_eq - the reflected motor inertia J_m / n^2 and the "
+             "force loop's dynamics with the fixed PI gains change with it, so the full model's energy is not a "
+             "function of c_eq alone (eq 17 assumes an ideal force source behind the winding). "
+             + _unstable_note(data)) + "\n\n"
           + md_table(["track", "c_eq at W = 0 (N s/m)", "paper threshold"], rows) + "\n\n![fig6](fig6/fig6.png)")
     return {"markdown": md, "data": data, "summary": {"c_eq_at_W0": {k: v["c_eq_at_W0"] for k, v in data.items()}}}

@@ -24,7 +24,7 @@ def run(out_dir, quick=False, progress=print):
     p = rs.VehicleParams()
     act = ActuatorParams()
     fig, axes = plt.subplots(1, 3, figsize=(16, 4.3))
-    data, rows, size_rows = {}, [], []
+    data, rows, size_rows, eq16_rows = {}, [], [], []
     for ax, name in zip(axes, PAPER_ETA):
         progress(name)
         t = bundled_padded(name)
@@ -52,7 +52,13 @@ def run(out_dir, quick=False, progress=print):
                 "max_torque_Nm": n_lim * float(jnp.max(jnp.abs(Ui))),
                 "full_model_rms_torque_Nm": float(duty.rms_torque),
                 "full_model_peak_torque_Nm": float(duty.peak_torque),
-                "full_model_peak_speed_rpm": float(duty.peak_motor_speed) * RAD_S_TO_RPM}
+                "full_model_peak_speed_rpm": float(duty.peak_motor_speed) * RAD_S_TO_RPM,
+                "full_model_zdot_over_n_rpm": float(duty.peak_zdot) / act.screw_pitch * RAD_S_TO_RPM,
+                "full_model_peak_force_N": float(duty.peak_force),
+                "screw_deflection_at_peak_force_mm": 1e3 * float(duty.peak_force) / act.screw_stiffness}
+        eq16_rows.append([name, size["full_model_zdot_over_n_rpm"], size["full_model_peak_speed_rpm"],
+                          size["full_model_peak_speed_rpm"] / size["full_model_zdot_over_n_rpm"],
+                          size["full_model_peak_force_N"], size["screw_deflection_at_peak_force_mm"]])
         data[name] = {"W_elec_J": W_el, "eta_equivalent": eta_eq, "paper_eta": PAPER_ETA[name], "sizing": size}
         rows.append([name, f"{W_el:.2f}", f"{100 * eta_eq:.1f}", f"{100 * PAPER_ETA[name]:.1f}",
                      f"{eta_eq / PAPER_ETA[name]:.3f}"])
@@ -66,12 +72,25 @@ def run(out_dir, quick=False, progress=print):
     plt.close(fig)
     size_rows.append(["paper", f"{PAPER_SIZING['screw_pitch']:.3g}", f"{PAPER_SIZING['rated_torque']}",
                       f"{PAPER_SIZING['max_torque']}", "3000 (design limit)"])
+    j_ref = act.motor_inertia / act.screw_pitch**2
+    f_res = float(np.sqrt(act.screw_stiffness / (j_ref + act.screw_mass)) / (2 * np.pi))
+    data["eq16"] = {"reflected_inertia_kg": j_ref, "screw_resonance_Hz": f_res}
     save_json(out_dir / "fig7.json", data)
     md = (md_table(["track", "W_elec (J)", "equivalent eta (%)", "paper (%)", "ratio"], rows)
           + "\n\nSizing from the ideal-actuator runs (screw pitch for a 3000 rpm peak motor speed, torque = n f by "
           "eq 16), and the full model's peak motor speed with Table VI's n = 7.96e-4:\n\n"
           + md_table(["track", "screw pitch (m/rad)", "rated torque (N m)", "max torque (N m)",
                       "full-model peak speed (rpm)"], size_rows)
+          + "\n\n**Motor speed, eq (16) against the full model** (Table VI actuator, K_o). Eq (16) takes the motor "
+            "speed as zdot / n, a rigid screw; the full model of eq (15) has the motor's reflected inertia "
+            f"J_m / n^2 = {j_ref:.0f} kg on the screw spring k_sc = {act.screw_stiffness:.3g} N/m (and m_sc = "
+            f"{act.screw_mass:g} kg), a resonance at {f_res:.2f} Hz inside the body-mode band. Motor and "
+            "suspension decouple around it and the motor speed overshoots zdot / n; this is why the paper's "
+            "design exceeds the 3000 rpm limit in the co-design although its sizing by eq (16) meets it:\n\n"
+          + md_table(["track", "peak zdot / n (rpm)", "full-model peak speed (rpm)", "ratio", "peak force (N)",
+                      "screw deflection at peak force (mm)"], eq16_rows)
           + f"\n\nc_eq of Table VI: {act.c_eq:.4g} N s/m (paper: 7.73e4; self-powering threshold 7.65e4, see Fig 6)."
           "\n\n![fig7](fig7/fig7.png)")
-    return {"markdown": md, "data": data, "summary": {"eta_equivalent": {k: v["eta_equivalent"] for k, v in data.items()}}}
+    return {"markdown": md, "data": data,
+            "summary": {"eta_equivalent": {k: data[k]["eta_equivalent"] for k in PAPER_ETA},
+                        "paper_eta": dict(PAPER_ETA)}}

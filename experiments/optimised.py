@@ -25,16 +25,6 @@ NAME = "optimised"
 TITLE = "Optimised vs paper - co-design at zero net energy (beyond the paper)"
 
 
-def _cell_edges(v, half_width=5.0):
-    """Cell edges around grid values v (as pcolormesh's "nearest"); a single value gets +-half_width
-    ("nearest" gives it zero width: the quick-mode map with one mu was drawn empty)."""
-    v = np.asarray(v, dtype=float)
-    if v.size == 1:
-        return np.array([v[0] - half_width, v[0] + half_width])
-    mid = 0.5 * (v[1:] + v[:-1])
-    return np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])
-
-
 def _head(track, metres, name):
     """The first ``metres`` of a track, renamed (provenance kept)."""
     return dataclasses.replace(track.crop(end_m=float(track.distance[0]) + metres), name=name)
@@ -199,12 +189,14 @@ def run(out_dir, quick=False, progress=print):
                 float(dm["max_violation"][i, j])] for i, e in enumerate(etas) for j, m in enumerate(mus)])
     pas1k = float(passive_study(p, t1k)["yca"]) * 1e3
     fig, ax = plt.subplots(figsize=(6.5, 5))
-    im = ax.pcolormesh(_cell_edges(100 * np.asarray(mus)), _cell_edges(100 * np.asarray(etas)), dm["objective"],
-                       shading="flat", cmap="viridis")
+    # one cell per grid point, ticks at the grid values (no axis range outside the grid)
+    im = ax.imshow(dm["objective"], origin="lower", cmap="viridis", aspect="auto")
     fig.colorbar(im, label="best y_ca at W <= 0 (mm/s$^2$)")
     for i, e in enumerate(etas):
         for j, m in enumerate(mus):
-            ax.text(100 * m, 100 * e, f"{dm['objective'][i, j]:.1f}", ha="center", va="center", color="w", fontsize=8)
+            ax.text(j, i, f"{dm['objective'][i, j]:.1f}", ha="center", va="center", color="w", fontsize=8)
+    ax.set_xticks(range(len(mus)), [f"{100 * m:g}" for m in mus])
+    ax.set_yticks(range(len(etas)), [f"{100 * e:g}" for e in etas])
     ax.set_xlabel("mu, storage loss (%)")
     ax.set_ylabel("eta, actuator loss (%)")
     ax.set_title(f"Design map (Fig 4 as design): first 400 m of section1 (synthetic), passive {pas1k:.1f}",

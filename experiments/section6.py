@@ -145,4 +145,11 @@ def run(out_dir, quick=False, progress=print):
             "![fig8](section6/fig8.png)\n\n![fig9](section6/fig9.png)")
     return {"markdown": md, "data": data,
             "summary": {"max_rise_A_J": {k: v["max_storage_A_J"] + 50.0 for k, v in data.items()},
-                        "actuator": "electromechanical" if em else "ideal"}}
+                        "actuator": "electromechanical" if em else "ideal",
+                        "table3": {sc: dict(s1[sc]) for sc in ("A", "B", "C")},
+                        "final_storage_J": {k: {"A": v["final_storage_A_J"], "B": v["final_storage_B_J"]}
+                                            for k, v in data.items()},
+                        "switches_A": {k: v["switches_A"] for k, v in data.items()},
+                        "improvement_A_percent": {k: v["improvement_A_percent"] for k, v in data.items()},
+                        "paper_table3": {sc: dict(zip(KEYS + ("final_storage_J",), v)) for sc, v in PAPER_T3.items()},
+                        "paper_table4": {k: dict(zip(KEYS + ("final_storage_A_J",), v)) for k, v in PAPER_T4.items()}}}

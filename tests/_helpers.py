@@ -12,3 +12,28 @@ def central_difference(f, x, k, rel_step=1e-4):
     xp[k] += h
     xm[k] -= h
     return float((f(jnp.asarray(xp)) - f(jnp.asarray(xm))) / (2 * h))
+
+
+#: relative steps of the FD step studies used where the function has sample kinks
+KINK_STEPS = (1e-3, 1e-4, 1e-5, 1e-6)
+
+
+def fd_step_study(g, x0, steps=KINK_STEPS):
+    """Central differences of the scalar function g at x0 for each relative step: [(h_rel, fd)].
+
+    The energies integrate max(p, 0) of sampled powers, so they are smooth only between the
+    parameter values at which a sample of p crosses zero. A central difference whose interval
+    straddles such a kink is off by a step-independent amount (its error stays flat as h
+    shrinks), one inside a smooth piece converges like h^2 until round-off; the exact gradient
+    is that of the smooth piece at x0, so one step of the study must agree with it.
+    """
+    out = []
+    for hr in steps:
+        h = hr * abs(x0)
+        out.append((hr, float((g(x0 + h) - g(x0 - h)) / (2 * h))))
+    return out
+
+
+def best_fd_error(an, study, floor=0.0):
+    """Smallest relative error of the study against the exact gradient ``an`` (with an absolute floor)."""
+    return min(abs(an - fd) / (abs(fd) + floor) for _, fd in study)

@@ -35,8 +35,12 @@ def test_readme_example_runs_as_printed():
     ride = ns["rs"].ride(ns["sim"]).paper_units()
     assert "'yca'" in out and 10.0 < ride["yca"] < 100.0
     assert isinstance(ns["res"], rs.OptimizeResult) and ns["res"].max_violation <= 1e-6
-    # K_o is self-powered on this track, so the optimum (W <= 0) must ride at least as well
-    assert rs.energy(ns["sim"], 0.35, 0.0).W <= 0 and ns["res"].objective < ride["yca"]
+    # the optimum is self-powered here and rides better than the passive vehicle (K_o itself spends
+    # energy on these 500 m of the calibrated section1 at eta 35 %, mu 0)
+    p, track = ns["p"], ns["track"]
+    passive = rs.ride(rs.simulate(rs.passive(p), track)).paper_units()["yca"]
+    assert f"W[{track.name}]" in ns["res"].constraint_names  # max_violation <= 1e-6 above: W <= 0
+    assert ns["res"].objective < 0.6 * passive
 
 
 # relative FD steps: the error falls like h^2 down to the plateau (~1e-4), then the Riccati

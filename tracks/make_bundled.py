@@ -1,33 +1,86 @@
 """Regenerate the bundled synthetic stand-in tracks (section1..3).
 
-The paper's measured Paddington-Bristol data are not public. These stand-ins are
-drawn from the ERRI/ORE B176 'German' low-disturbance alignment spectrum
-(railsusp_jax.spectra), band-limited to wavelengths 3-70 m (the D1 + D2 ranges of
-EN 13848-1), with lengths and RMS of Table I. Calibration: with this band the
-passive vehicle's y_ca RMS per mm of irregularity RMS is 63-72 mm/s^2 per mm over
-seeds (paper Table I: 64.0, 66.1, 62.2); a 3-200 m band gives ~34, a 1-70 m band
-~65. The seed of each section is the one among 0..7 whose maximum is closest to
-Table I's maximum. Section 2 "includes both smooth and rough parts": its last
-1.5 km carry 3x the level of the first 4.5 km (100 m transition).
+The paper's measured Paddington-Bristol data are not public. The stand-ins are seeded
+Gaussian realisations of the ERRI/ORE B176 'German' low-disturbance alignment spectrum,
+shaped by a Butterworth high-pass corner and a power-law tilt that are *calibrated* per
+track to the paper's published responses (railsusp_jax.studies.calibrate_stand_in): the
+passive ride y_ca of Table I and the eta at which W = 0 at mu = 10 % in Table II. Length and
+RMS are Table I's; the seed (of 0..15) is the one whose maximum is closest to Table I's.
+Section 2's last 1.5 km carry 3x the level of the rest ("smooth and rough parts"). Each
+file's header records the generator's arguments, the targets and what the fit reached.
 
-    python tracks/make_bundled.py
+    python tracks/make_bundled.py             # calibrate and write tracks/section1..3.csv (~3 min)
+    python tracks/make_bundled.py --check     # regenerate from the recorded arguments, compare bytes
+    python tracks/make_bundled.py --legacy D  # the earlier, uncalibrated stand-ins into folder D
 """
 
+import argparse
+import sys
 from pathlib import Path
 
-from railsusp_jax.track import synthesize_track, write_track
-
 HERE = Path(__file__).resolve().parent
-SECTIONS = {
-    "section1": dict(length_m=2500.0, rms_mm=1.0, seed=7, envelope=None),
-    "section2": dict(length_m=6000.0, rms_mm=1.5, seed=1, envelope=[(0.0, 4500.0, 1.0), (4500.0, 6000.0, 3.0)]),
-    "section3": dict(length_m=1000.0, rms_mm=3.2, seed=6, envelope=None),
-}
-PSD, BAND, SPACING = "german-low", (3.0, 70.0), 0.25
+
+
+
+def data_lines(path) -> list[str]:
+    """The data part of a track CSV (everything after the header line)."""
+    lines = Path(path).read_text().splitlines()
+    return lines[lines.index("distance_m,lateral_mm") + 1:]
+
+
+def regenerate(path):
+    """The track a bundled file's recorded generator arguments give (railsusp_jax.track)."""
+    from railsusp_jax.track import load_track, synthesis_kwargs_from_provenance, synthesize_track
+
+    t = load_track(path)
+    return synthesize_track(name=t.name, **synthesis_kwargs_from_provenance(t.provenance))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true", help="regenerate each bundled file and compare its data bytes")
+    ap.add_argument("--legacy", metavar="DIR", help="write the earlier uncalibrated stand-ins into DIR")
+    args = ap.parse_args(argv)
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from railsusp_jax.track import write_track
+
+    from railsusp_jax.track import BUNDLED
+
+    if args.legacy:
+        from railsusp_jax.studies import legacy_stand_in
+
+        out = Path(args.legacy)
+        out.mkdir(parents=True, exist_ok=True)
+        for name in BUNDLED:
+            write_track(out / f"{name}.csv", legacy_stand_in(name))
+            print(f"{out / name}.csv (legacy)")
+        return 0
+    if args.check:
+        import tempfile
+
+        bad = 0
+        with tempfile.TemporaryDirectory() as d:
+            for name in BUNDLED:
+                f = HERE / f"{name}.csv"
+                same = data_lines(write_track(Path(d) / f.name, regenerate(f))) == data_lines(f)
+                bad += not same
+                print(f"{name}: {'identical' if same else 'DIFFERENT'}")
+        return 1 if bad else 0
+    from railsusp_jax.studies import PAPER_TARGETS, calibrate_stand_in
+
+    for name, target in PAPER_TARGETS.items():
+        cal = calibrate_stand_in(target, progress=lambda m: print(m, file=sys.stderr, flush=True))
+        write_track(HERE / f"{name}.csv", cal.track())
+        a, r = cal.achieved, cal.residuals()
+        print(f"{name}: seed {cal.seed}, highpass {cal.highpass_m:.2f} m, tilt {cal.tilt:+.3f}; passive y_ca "
+              f"{1e3 * a['passive_yca']:.2f} mm/s^2 ({100 * r['passive_yca_rel']:+.2f} %), eta(W=0) "
+              f"{100 * a['eta_at_W0']:.2f} % ({r['eta_at_W0_pp']:+.2f} pp), max {a['max_mm']:.2f} mm "
+              f"(target {target.max_mm:g}), A+/A- {a['A_plus']:.0f}/{a['A_minus']:.0f} J "
+              f"(paper-implied {target.A_plus:.0f}/{target.A_minus:.0f})")
+    return 0
+
 
 if __name__ == "__main__":
-    for name, kw in SECTIONS.items():
-        t = synthesize_track(psd=PSD, spacing_m=SPACING, band_m=BAND, name=name, **kw)
-        write_track(HERE / f"{name}.csv", t)
-        i = t.info()
-        print(f"{name}: {i['length_km']:.1f} km, RMS {i['rms_mm']:.3f} mm, max {i['max_mm']:.2f} mm")
+    sys.exit(main())

@@ -157,8 +157,8 @@ def plot_convergence(res: dict, path) -> None:
     it = [e["iteration"] for e in h]
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.8))
     ax[0].plot(it, [e["objective"] for e in h], "o-", label="optimiser")
-    paper_label = ("paper design (K_o, Table VI)" if res["actuator_model"] == "electromechanical"
-                   else "paper design (K_o)")
+    paper_label = ("paper design (K_o weights of Section III, Table VI actuator)"
+                   if res["actuator_model"] == "electromechanical" else "paper design K_o (Section III weights)")
     ax[0].axhline(res["paper_design"]["objective"], color="k", ls="--", label=paper_label)
     ax[0].set_xlabel("iteration")
     ax[0].set_ylabel(f"objective ({res['objective_definition'].split(' (')[0]}) [mm/s$^2$]")

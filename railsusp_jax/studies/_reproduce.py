@@ -3,8 +3,9 @@
 The experiments live in the repository's top-level ``experiments/`` folder, shipped in
 the wheel as ``railsusp_jax._data.experiments`` (so an installed package finds them from
 any directory). Each experiment module defines ``NAME``, ``TITLE`` and
-``run(out_dir, quick, progress)`` returning ``{"markdown": str, "data": dict}``; it
-writes its own CSV/JSON/PNG files into ``out_dir``. ``report.md`` collects the markdown
+``run(out_dir, quick, progress)`` returning ``{"markdown": str, "data": dict, "summary": dict}``
+(an experiment whose ``run`` also takes ``summaries`` receives the summaries of those run before
+it: the predictions table); it writes its own CSV/JSON/PNG files into ``out_dir``. ``report.md`` collects the markdown
 of all experiments, our numbers beside the paper's. Files are written atomically.
 """
 
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.resources
+import inspect
 import sys
 import time
 from pathlib import Path
@@ -20,7 +22,8 @@ from ._report import atomic_write_text, save_json
 
 EXPERIMENTS_PACKAGE = "railsusp_jax._data.experiments"
 #: run order (dependency order of the paper's sections)
-REGISTRY = ["table1", "table2", "fig3", "fig4", "fig6", "fig7", "section6", "comfort_spectral", "optimised"]
+REGISTRY = ["tracks", "table1", "table2", "fig3", "fig4", "fig6", "fig7", "section6", "comfort_spectral", "optimised",
+            "predictions"]
 
 
 def load_experiment(name: str):
@@ -45,8 +48,10 @@ def main(out: str = "reproduce_out", quick: bool = False, only: list[str] | None
     sections = [
         "# railsusp_jax reproduction report\n",
         "Paper: Wang, Mei, Zhang, Li, *Self-powered Active Lateral Secondary Suspension for Railway Vehicles*.\n",
-        "**Tracks are synthetic stand-ins** for the paper's non-public measured Paddington-Bristol sections "
-        "(see `tracks/`): agreement is judged on ratios and trends, not on absolute energies.\n",
+        "**Tracks are synthetic stand-ins** for the paper's non-public measured Paddington-Bristol sections, "
+        "calibrated to the paper's passive ride (Table I) and self-powering threshold (Table II) - see the "
+        "first section; everything else (Tables III-IV, Figs 3-9) is a prediction, summarised in the last "
+        "section beside the paper.\n",
         f"Mode: {'quick (reduced grids)' if quick else 'full'}.\n",
     ]
     summary = {}
@@ -59,7 +64,8 @@ def main(out: str = "reproduce_out", quick: bool = False, only: list[str] | None
         def progress(msg, _name=name):
             print(f"    {_name}: {msg}", file=sys.stderr, flush=True)
 
-        res = mod.run(out_dir / name, quick=quick, progress=progress)
+        kwargs = {"summaries": summary} if "summaries" in inspect.signature(mod.run).parameters else {}
+        res = mod.run(out_dir / name, quick=quick, progress=progress, **kwargs)
         dt = time.time() - t0
         print(f"[{k}/{len(names)}] {name}: done in {dt:.1f} s", file=sys.stderr, flush=True)
         sections.append(f"\n## {mod.TITLE}\n\n{res['markdown']}\n\n_({name}: {dt:.1f} s; files in `{name}/`)_\n")

@@ -7,6 +7,52 @@ import numpy as np
 from . import _psd as spectra
 from ._track import Track, make_track
 
+#: reference wavelength of the spectral tilt: (Omega / Omega_ref)^tilt equals 1 at 20 m
+TILT_REFERENCE_M = 20.0
+
+
+def spectral_shape(omega, highpass_m=None, highpass_order=2.0, tilt=0.0, xp=np):
+    """Relative PSD factor of the calibrated family (1 for the plain spectrum).
+
+    ``(Omega / Omega_ref)^tilt / (1 + (Omega_c / Omega)^(2 m))``: a power-law tilt about
+    Omega_ref = 2 pi / 20 m times a Butterworth high-pass of order m whose corner
+    Omega_c = 2 pi / ``highpass_m`` removes the long wavelengths smoothly (a continuous
+    parameter, unlike a hard band edge, so responses are smooth in it). ``xp`` is numpy or
+    jax.numpy (the calibration differentiates it).
+    """
+    shape = (omega / (2 * np.pi / TILT_REFERENCE_M)) ** tilt
+    if highpass_m is not None:
+        shape = shape / (1 + ((2 * np.pi / highpass_m) / omega) ** (2 * highpass_order))
+    return shape
+
+
+def gaussian_coefficients(n: int, seed: int) -> np.ndarray:
+    """The seeded complex Gaussian of each rfft bin of an ``n``-sample track."""
+    rng = np.random.default_rng(seed)
+    m = n // 2 + 1
+    return rng.standard_normal(m) + 1j * rng.standard_normal(m)
+
+
+def base_amplitudes(psd: str, n: int, spacing_m: float, band_m) -> tuple[np.ndarray, np.ndarray]:
+    """(Omega, sqrt(S(Omega) dOmega)) of each rfft bin, zero outside the hard wavelength band."""
+    lmin, lmax = band_m
+    om = 2 * np.pi * np.fft.rfftfreq(n, d=spacing_m)
+    dom = 2 * np.pi / (n * spacing_m)
+    inband = (om >= 2 * np.pi / lmax) & (om <= 2 * np.pi / lmin)
+    amp = np.zeros_like(om)
+    amp[inband] = np.sqrt(spectra.get_psd(psd)(om[inband]) * dom)
+    return om, amp
+
+
+def shape_realisation(y, s, rms_mm, envelope=None, fade_in_m=50.0, xp=np):
+    """Envelope, raised-cosine fade-in and scaling to exactly ``rms_mm`` (numpy or jax.numpy)."""
+    if envelope:
+        y = y * _smooth_envelope(s, envelope, transition=100.0)
+    if fade_in_m > 0:
+        ramp = np.clip(s / fade_in_m, 0.0, 1.0)
+        y = y * (0.5 - 0.5 * np.cos(np.pi * ramp))
+    return y * (rms_mm * 1e-3 / xp.sqrt(xp.mean(y**2)))
+
 
 def _smooth_envelope(s, segments, transition):
     """Piecewise-constant relative level with raised-cosine transitions of ``transition`` m."""
@@ -29,6 +75,9 @@ def synthesize_track(
     name: str = "synthetic",
     fade_in_m: float = 50.0,
     envelope: list[tuple[float, float, float]] | None = None,
+    highpass_m: float | None = None,
+    highpass_order: float = 2.0,
+    tilt: float = 0.0,
 ) -> Track:
     """Seeded Gaussian track from a one-sided PSD, band-limited in wavelength.
 
@@ -37,7 +86,9 @@ def synthesize_track(
     [2 pi / band_max, 2 pi / band_min] are zero. The realisation gets a
     raised-cosine fade-in over ``fade_in_m`` (no step at the start), an optional
     relative-level ``envelope`` [(start_m, end_m, level), ...], and is finally
-    scaled to exactly ``rms_mm``.
+    scaled to exactly ``rms_mm``. ``highpass_m``, ``highpass_order`` and ``tilt`` shape the
+    spectrum inside the band (:func:`spectral_shape`; the calibrated bundled tracks use them,
+    the defaults give the plain band-limited spectrum).
     """
     lmin, lmax = band_m
     if not (0 < lmin < lmax):
@@ -48,25 +99,21 @@ def synthesize_track(
         raise ValueError(f"shortest wavelength {lmin} m is below the Nyquist limit 2*spacing = {2 * spacing_m} m")
     if rms_mm <= 0:
         raise ValueError(f"rms_mm must be > 0, got {rms_mm}")
-    S = spectra.get_psd(psd)
+    if highpass_m is not None and not highpass_m > 0:
+        raise ValueError(f"highpass_m must be > 0 m (or None), got {highpass_m}")
+    if not (0 < highpass_order <= 16):
+        raise ValueError(f"highpass_order must be in (0, 16], got {highpass_order}")
+    if not np.isfinite(tilt) or abs(tilt) > 4:
+        raise ValueError(f"tilt must be finite and within [-4, 4], got {tilt}")
     n = int(round(length_m / spacing_m)) + 1
-    rng = np.random.default_rng(seed)
-    nfft = n
-    om = 2 * np.pi * np.fft.rfftfreq(nfft, d=spacing_m)
-    dom = 2 * np.pi / (nfft * spacing_m)
-    inband = (om >= 2 * np.pi / lmax) & (om <= 2 * np.pi / lmin)
-    amp = np.zeros_like(om)
-    amp[inband] = np.sqrt(S(om[inband]) * dom)
+    om, amp = base_amplitudes(psd, n, spacing_m, band_m)
+    if highpass_m is not None or tilt != 0.0:
+        inband = amp > 0
+        amp[inband] = amp[inband] * np.sqrt(spectral_shape(om[inband], highpass_m, highpass_order, tilt))
     # y = sum_k R_k cos(Omega_k s + phi_k) with E[R_k^2] / 2 = S(Omega_k) dOmega
-    g = rng.standard_normal(om.size) + 1j * rng.standard_normal(om.size)
-    y = np.fft.irfft(0.5 * nfft * amp * g, n=nfft)
+    y = np.fft.irfft(0.5 * n * amp * gaussian_coefficients(n, seed), n=n)
     s = np.arange(n) * spacing_m
-    if envelope:
-        y = y * _smooth_envelope(s, envelope, transition=100.0)
-    if fade_in_m > 0:
-        ramp = np.clip(s / fade_in_m, 0.0, 1.0)
-        y = y * (0.5 - 0.5 * np.cos(np.pi * ramp))
-    y = y * (rms_mm * 1e-3 / np.sqrt(np.mean(y**2)))
+    y = shape_realisation(y, s, rms_mm, envelope, fade_in_m)
     prov = {
         "synthetic": "yes - a stand-in generated by railsusp_jax, NOT the paper's measured Paddington-Bristol data",
         "spectrum": psd,
@@ -78,6 +125,31 @@ def synthesize_track(
         "max_mm": f"{np.max(np.abs(y)) * 1e3:.3f}",
         "fade_in_m": f"{fade_in_m:g}",
         "envelope": "none" if not envelope else ";".join(f"{a:g}-{b:g}m:x{c:g}" for a, b, c in envelope),
+        "highpass_m": "none" if highpass_m is None else repr(float(highpass_m)),
+        "highpass_order": repr(float(highpass_order)),
+        "tilt": repr(float(tilt)),
         "generator": "railsusp_jax.track.synthesize_track",
     }
     return make_track(s, y, name=name, provenance=prov)
+
+
+def synthesis_kwargs_from_provenance(provenance) -> dict:
+    """The :func:`synthesize_track` arguments recorded in a synthetic track's provenance
+    (``track.provenance`` or the ``# key: value`` lines of its CSV), to regenerate it."""
+    prov = dict(provenance)
+    if prov.get("generator") != "railsusp_jax.track.synthesize_track":
+        raise ValueError("provenance does not come from railsusp_jax.track.synthesize_track "
+                         f"(generator: {prov.get('generator', 'none')!r})")
+    lmin, lmax = (float(v) for v in prov["band_m"].split(":"))
+    env = None
+    if prov.get("envelope", "none") != "none":
+        env = []
+        for seg in prov["envelope"].split(";"):
+            span, level = seg.split("m:x")
+            a, b = span.split("-")
+            env.append((float(a), float(b), float(level)))
+    hp = prov.get("highpass_m", "none")
+    return dict(psd=prov["spectrum"], length_m=float(prov["length_m"]), spacing_m=float(prov["spacing_m"]),
+                rms_mm=float(prov["rms_mm"]), band_m=(lmin, lmax), seed=int(prov["seed"]),
+                fade_in_m=float(prov["fade_in_m"]), envelope=env, highpass_m=None if hp == "none" else float(hp),
+                highpass_order=float(prov.get("highpass_order", 2.0)), tilt=float(prov.get("tilt", 0.0)))

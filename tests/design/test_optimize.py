@@ -19,12 +19,33 @@ def opt(params, section1):
     return optimize(CoDesignProblem((section1,), params, space), eta=0.35, mu=0.0)
 
 
-def test_optimum_beats_paper_Ko_at_zero_energy(opt, params, section1):
+def _ko_line_at_zero_energy(params, track, eta=0.35, mu=0.0):
+    """The paper's procedure (Fig 3): rho1 = rho3 = 0.01, rho2 = 0.4, rho4 raised until W = 0."""
+    from scipy.optimize import brentq
+
+    def study(l4):
+        return lqr_study(params, track, np.array([0.01, 0.4, 0.01, 10.0**l4]))
+
+    def W(l4):
+        s = study(l4)
+        return (1 + eta) * float(s["A_plus"]) - (1 - mu) * (1 - eta) * float(s["A_minus"])
+
+    l4 = brentq(W, np.log10(K_O_RHO[3]) - 1, np.log10(K_O_RHO[3]) + 1.5, xtol=1e-10)
+    return 10.0**l4, float(study(l4)["yca"]) * 1e3
+
+
+def test_optimum_beats_the_paper_Ko_line_at_zero_energy(opt, params, section1):
+    """On the calibrated section1 the paper's K_o itself is not self-powered at eta 35 %, mu 0 (W ~ +6.7 J,
+    as Table II's works imply; Table I prints -1.3 J); the comparison is with the self-powered design on
+    K_o's line (rho4 raised to W = 0), which the optimum, free in rho1, rho3, rho4, must beat."""
     ko = lqr_study(params, section1, np.asarray(K_O_RHO))
+    assert 1.35 * float(ko["A_plus"]) - 0.65 * float(ko["A_minus"]) > 0  # K_o spends energy here
+    rho4_line, yca_line = _ko_line_at_zero_energy(params, section1)
+    assert rho4_line > K_O_RHO[3]
     W = 10.0 * opt.c[0]
     assert W <= 1e-6  # self-powered
     assert abs(W) < 1e-3 and "W[section1]" in opt.active  # the energy constraint is active
-    assert opt.objective < 0.95 * float(ko["yca"]) * 1e3  # at least 5 % better than the paper's K_o
+    assert opt.objective < 0.995 * yca_line  # better than the paper's procedure at the same energy
     # the smoothed energy used by the optimiser agrees with the exact one at the optimum (0.01 W width)
     d = opt.design
     s = lqr_study(params, section1, np.array([d["rho1"], d["rho2"], d["rho3"], d["rho4"]]))

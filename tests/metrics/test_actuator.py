@@ -13,7 +13,7 @@ from railsusp_jax.metrics import c_eq_at_zero_energy, electrical_energy, electri
 from railsusp_jax.model import ActuatorParams
 from railsusp_jax.simulate import DiffraxSimulator, FOHSimulator, wheelset_inputs
 from railsusp_jax.studies._batch import em_study, lqr_study
-from tests._helpers import central_difference
+from tests._helpers import central_difference, fd_step_study
 
 ACT = ActuatorParams()
 
@@ -65,13 +65,14 @@ def em_grad(params):
     return fj, J
 
 
-# Relative FD steps. 1e-4 is the plateau for the LQR weights (tests/test_sensitivity.py).
-# W_elec is only weakly sensitive to K_i (dW/dln K_i ~ 0.08 J out of ~50 J):
-# at h = 1e-4 the central difference of W is ~1e-7 of W, so the simulation's
-# ~1e-11 relative round-off shows (study below: FD error 1e-5 at h = 1e-3, 2e-4 at
-# 1e-4, 2e-3 at 1e-5, 7e-3 at 1e-6, i.e. growing as 1/h); for K_i 1e-3 is used.
-# (l_arm, by contrast, is curved: FD error 4e-3 at 1e-3, 7e-5 at 1e-4, 1e-5 at 1e-5.)
-FD_STEP = {"pi_integral_gain": 1e-3}
+# FD step study per parameter (tests/_helpers.fd_step_study). W_elec integrates the positive and
+# negative parts of the sampled electrical power, so it is smooth only between the parameter values
+# at which a sample crosses zero: a central difference straddling such a kink is off by an amount
+# that does not shrink with h. Measured on section3 for l_arm: relative FD error 5.9e-3 at h = 1e-3
+# and at 1e-4 (flat: a kink within 1e-4 of x0), 4e-5 at 1e-5, 7e-4 at 1e-6 (round-off); for pi_kp
+# 4e-3, 3e-4, 6e-6, 7e-5. W_elec is only weakly sensitive to K_i (dW/dln K_i ~ 0.08 J out of ~50 J):
+# there round-off grows as 1/h below h = 1e-3 (study below). One step of the study must agree with
+# the exact gradient to 1e-4, plus the FD round-off floor 1e-12 |f| / h of the simulation.
 
 
 @pytest.mark.parametrize("name", GRAD_PARAMS)
@@ -79,14 +80,13 @@ def test_gradient_wrt_actuator_parameters(em_grad, name):
     f, J = em_grad
     rho = jnp.asarray(K_O_RHO)
     x0 = getattr(ACT, name)
-    h = FD_STEP.get(name, 1e-4) * x0
-    fp, fm = f(ACT.replace(**{name: x0 + h}), rho), f(ACT.replace(**{name: x0 - h}), rho)
     f0 = f(ACT, rho)
     for out in ("W", "yca"):
-        fd = float((fp[out] - fm[out]) / (2 * h))
+        g = lambda x: f(ACT.replace(**{name: x}), rho)[out]  # noqa: E731
+        study = fd_step_study(g, x0, (1e-3, 1e-4, 1e-5))
         an = float(getattr(J[out][0], name))
-        # relative 1e-4, plus the FD round-off floor 1e-12 |f| / h of the simulation
-        assert abs(an - fd) <= 1e-4 * abs(fd) + 1e-12 * abs(float(f0[out])) / h, (name, out, an, fd)
+        ok = [abs(an - fd) <= 1e-4 * abs(fd) + 1e-12 * abs(float(f0[out])) / (hr * x0) for hr, fd in study]
+        assert any(ok), (name, out, an, study)
 
 
 def test_fd_noise_floor_study_for_weak_sensitivity(em_grad):

@@ -8,18 +8,24 @@ from railsusp_jax.cli import main
 @pytest.mark.slow
 def test_reproduce_quick(tmp_path, capsys):
     # the paper's experiments; "optimised" (issue #5) is covered by tests/design/test_optimize.py and tests/studies/test_codesign.py
-    rc = main(["reproduce", "--quick", "--out", str(tmp_path), "--only", "table1", "table2", "fig3", "fig4", "fig6",
-               "fig7", "section6", "comfort_spectral"])
+    rc = main(["reproduce", "--quick", "--out", str(tmp_path), "--only", "tracks", "table1", "table2", "fig3", "fig4",
+               "fig6", "fig7", "section6", "comfort_spectral", "predictions"])
     assert rc == 0
     report = (tmp_path / "report.md").read_text()
     for needle in ("Table I", "Table II", "Fig 3", "Fig 4", "Fig 6", "Fig 7", "Table III", "Table IV", "Fig 8", "Sperling",
-                   "synthetic stand-ins", "paper"):
+                   "synthetic stand-ins", "paper", "Predictions", "calibrated", "paper-implied"):
         assert needle in report
     for f in ("table1/table1.csv", "table2/table2.csv", "fig3/fig3.png", "fig4/fig4.png", "fig6/fig6.png",
               "fig7/fig7.png", "section6/fig8.png", "section6/fig9.png", "section6/table3.csv",
-              "comfort_spectral/psd_yc.png", "comfort_spectral/comfort.csv", "summary.json"):
+              "comfort_spectral/psd_yc.png", "comfort_spectral/comfort.csv", "summary.json", "tracks/tracks.png",
+              "tracks/calibration.csv", "predictions/predictions.csv"):
         assert (tmp_path / f).stat().st_size > 0
     s = json.loads((tmp_path / "summary.json").read_text())
+    # the predictions table has every item it needs and says which differ by more than 10 %
+    assert s["predictions"]["missing"] == [] and s["predictions"]["items"] >= 15
+    # the calibrated stand-ins: eta at W = 0 within 1 point of Table II, ordering as in the paper
+    e = s["tracks"]["eta_at_W0"]
+    assert abs(e["section1"] - 0.286) < 0.01 and e["section1"] < e["section2"] < e["section3"]
     # Table I ratio within 10 % of the paper's on every track
     paper = {"section1": 27.8 / 64.0, "section2": 44.3 / 99.2, "section3": 90.1 / 199.0}
     for k, v in s["table1"]["yca_ratio"].items():

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from railsusp_jax.studies import default_theta, ride_and_energy
+from tests._helpers import KINK_STEPS, best_fd_error
 
 REL_STEP = 1e-4
 
@@ -45,10 +46,15 @@ def test_gradient_matches_central_differences(funcs, out, key):
 
 
 def test_gradient_wrt_speed(funcs):
+    """The speed moves every sample of the track input, so W (which integrates max(p, 0) of sampled
+    powers) has kinks close by in V: measured on section1, the FD error of dW/dV is 7e-4 at h = 1e-3 and
+    4e-4 at 1e-4 (straddling a kink: flat in h), 3e-8 at 1e-5. So W gets a step study, one step of which
+    must agree; y_ca has no kinks and gets the plain check at the standard step."""
     f, J, theta = funcs
-    for out in ("yca", "W"):
-        fd = _fd(f, theta, "speed", out, REL_STEP)
-        assert abs(float(J[out]["speed"]) - fd) <= 1e-4 * abs(fd)
+    fd = _fd(f, theta, "speed", "yca", REL_STEP)
+    assert abs(float(J["yca"]["speed"]) - fd) <= 1e-4 * abs(fd)
+    study = [(h, _fd(f, theta, "speed", "W", h)) for h in KINK_STEPS]
+    assert best_fd_error(float(J["W"]["speed"]), study) <= 1e-5, study
 
 
 def test_fd_step_convergence_study(funcs):

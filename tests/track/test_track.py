@@ -54,7 +54,7 @@ def test_bundled_tracks_match_table_I():
         i = t.info()
         assert abs(i["length_km"] - L) < 1e-9 and abs(i["rms_mm"] - rms) < 1e-4
         assert t.synthetic and i["provenance"]["spectrum"] == "german-low"
-        assert i["provenance"]["band_m"] == "3.0:70.0"
+        assert i["provenance"]["band_m"] == "3.0:1000.0" and float(i["provenance"]["highpass_m"]) > 0
 
 
 def test_synth_rms_and_psd_match_target():
