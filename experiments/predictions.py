@@ -3,32 +3,69 @@
 
 import math
 
-from railsusp_jax.studies import md_table, save_json, write_csv
+from railsusp_jax.studies import TABLE2_W, md_table, paper_implied_works, save_json, write_csv
 
 NAME = "predictions"
 TITLE = "Predictions - Tables III-IV, Figs 3, 7, 8 on the calibrated stand-ins (nothing fitted to them)"
-NEEDS = ("fig3", "fig7", "section6")
+NEEDS = ("table1", "fig3", "fig7", "section6")
 
-#: why an item differs from the paper by more than 10 % (keyed like the rows)
-EXPLAIN = {
-    "table3": ("The paper's Table III passive y_ca (58.6) disagrees with its own Table I (64.0) for the same "
-               "vehicle and track; the stand-ins are calibrated to Table I, so Table III's absolute values "
-               "cannot all be met at once."),
-    "storage": ("The storage level integrates the electrical energy over the run: it depends on the absolute "
-                "works, which the calibration does not fit (K_o's works on the stand-ins are 5-14 % below those "
-                "Table II implies), and on the full actuator model's losses, which no table pins down."),
-    "table4": ("Table IV follows from scenario A's switching, i.e. from how often the store reaches E_th; a "
-               "store that holds more energy (or drains more slowly) than the paper's keeps K_o on longer and "
-               "improves more."),
-    "fig3": ("A crossover is where A+/A- equals (1 - eta) / (1 + eta) (mu = 0) along a sweep; the stand-in "
-             "matches A+/A- at K_o but not how fast it changes with the weights, which depends on the spectral "
-             "content away from the fitted ride band."),
-    "fig7": ("The equivalent eta is the full model's loss as an eq (14) eta: it depends on the copper losses "
-             "f^2 / c_eq relative to the works, i.e. on the force spectrum, which the stand-in matches only "
-             "through the passive ride and A+/A-; the paper gives its values from a figure."),
-    "fig8": ("Whether scenario B drains or harvests is the sign of the full model's net electrical energy at "
-             "mu = 15 %; it is a prediction, not tuned."),
-}
+#: the paper's own numbers that bear on the differences
+TABLE1_PASSIVE = {"yca": 64.0, "psic": 8.6, "thetac": 12.2}  # section 1
+FIG7_ETA = {"section1": 0.28, "section2": 0.315, "section3": 0.33}
+MU6 = 0.15
+
+
+def _implied_B_drain(name):
+    """Scenario B's consumption (J) that the paper's Fig 7 eta and Table II works imply via eq (14) at mu 15 %."""
+    ap, am = paper_implied_works(TABLE2_W[name])
+    e = FIG7_ETA[name]
+    return (1 + e) * ap - (1 - MU6) * (1 - e) * am
+
+
+def _explanations(s6, t1=None):
+    """Why each kind of item differs from the paper by more than 10 % (numbers from this run and the paper)."""
+    ex = {}
+    ex["fig3"] = ("Fig 3 is drawn at eta 35 %, mu 0, the conditions of Table I's energy column, where the paper has "
+                  "K_o self-powered (W = -1.3 J); Table II's works imply W = +7.5 J there instead (docs/"
+                  "conventions.md). The stand-ins follow Table II"
+                  + ("" if not t1 else f" (W = {t1['W_J']['section1']:+.1f} J at K_o)")
+                  + ", so K_o sits on the spending side and every crossover moves to the frugal side of K_o (rho1 = rho3 and rho2 "
+                  "below 0.01 and 0.4, rho4 above 4e-11).")
+    ex["fig7"] = ("The equivalent eta is the full model's loss expressed as an eq (14) eta: mainly copper loss "
+                  "f^2 / c_eq against the works |f zdot|, so it grows with the force-to-velocity ratio "
+                  "|f| / (c_eq |zdot|) of the demanded forces - a property of the track's spectrum that the "
+                  "calibration (passive ride, A+/A- of K_o) does not pin down. The paper reads its values from "
+                  "a figure.")
+    if not s6:
+        return ex
+    share = s6["frugal_share_A"]["section1"]
+    used = {n: v["B"] + 50.0 for n, v in s6["final_storage_J"].items()}  # K_o's consumption (J) over each run
+    kp = {n: v["yca"] for n, v in s6["frugal_only_improvement_percent"].items()}
+    ex["table3"] = ("Scenario A runs on K_p while the store is above E_th. Here K_o alone (B) consumes "
+                    f"{used['section1']:.1f} J over section 1 (paper: 35.7 J), so A spends only {100 * share:.0f} % "
+                    "of the time on K_p and rides close to B; the paper's A, with about the ride of K_p, had its "
+                    "store at E_th most of the run. The paper's own Fig 7 eta (28 %) and Table II works imply a "
+                    f"K_o consumption of {_implied_B_drain('section1'):.1f} J at mu 15 % (eq 14), close to ours "
+                    "and not to its Table III's 35.7 J.")
+    ex["table3_C"] = ("Table III's passive run disagrees with the paper's own Table I for the same vehicle and "
+                      "track (y_ca 58.6 vs 64.0, psi_c 7.7 vs 8.6); the stand-ins are calibrated to Table I.")
+    for n in used:
+        implied = _implied_B_drain(n)
+        why = ("the stand-in's lower equivalent eta (Fig 7 row) makes K_o harvest where the paper's would spend, so "
+               "A stays on K_o and ends below E_th by what it harvested (K_p, when used, harvests faster still)"
+               if used[n] < 0 < implied else
+               "the difference follows the equivalent eta of the Fig 7 row and the works of the Table II section")
+        ex[f"storage:{n}"] = (f"K_o alone changes the store by {used[n]:+.1f} J over this stand-in; the paper's own "
+                              f"Fig 7 eta ({100 * FIG7_ETA[n]:.1f} %) and Table II works imply {implied:+.0f} J "
+                              f"(eq 14, mu 15 %): {why}.")
+    ex["table4"] = ("The paper's Table IV improvements (29-36 % in y_ca) are those of the frugal gain K_p alone "
+                    "(" + " / ".join(f"{v:.0f}" for v in kp.values()) + " % on the stand-ins): its A ran mostly on "
+                    "K_p. Ours runs mostly on K_o (time on K_p: " + " / ".join(
+                        f"{100 * v:.0f}" for v in s6["frugal_share_A"].values()) + " %), for the reason given for "
+                    "Table III A, and improves about as much as K_o.")
+    ex["fig8"] = ("Scenario B's sign is a prediction (not tuned): the full model's net electrical energy of K_o "
+                  f"at mu 15 %, here {used['section1']:+.1f} J on section 1; see Table III B's storage.")
+    return ex
 
 
 def _rel(ours, paper):
@@ -37,7 +74,7 @@ def _rel(ours, paper):
     return 100.0 * (ours / paper - 1.0)
 
 
-def _row(item, ours, paper, key, fmt="{:.3g}", absolute=False, unit=""):
+def _row(explain, item, ours, paper, key, fmt="{:.3g}", absolute=False, unit=""):
     if ours is None:
         return [item, "not run", fmt.format(paper) + unit, "-", ""]
     if absolute:
@@ -48,7 +85,7 @@ def _row(item, ours, paper, key, fmt="{:.3g}", absolute=False, unit=""):
         d = _rel(ours, paper)
         big = d is not None and abs(d) > 10
         dtext = "-" if d is None else f"{d:+.1f} %"
-    return [item, fmt.format(ours) + unit, fmt.format(paper) + unit, dtext, EXPLAIN[key] if big else ""]
+    return [item, fmt.format(ours) + unit, fmt.format(paper) + unit, dtext, explain[key] if big else ""]
 
 
 def _crossover(text):
@@ -64,36 +101,37 @@ def run(out_dir, quick=False, progress=print, summaries=None):
     missing = [n for n in NEEDS if n not in s]
     rows = []
     s6 = s.get("section6")
+    ex = _explanations(s6, s.get("table1"))
     if s6:
         act = s6["actuator"]
         for sc in ("A", "B", "C"):
             for k in ("yca", "yc", "psic"):
-                rows.append(_row(f"Table III {sc}: {k} (section1, {act})", s6["table3"][sc][k],
-                                 s6["paper_table3"][sc][k], "table3"))
+                rows.append(_row(ex, f"Table III {sc}: {k} (section1, {act})", s6["table3"][sc][k],
+                                 s6["paper_table3"][sc][k], "table3_C" if sc == "C" else "table3"))
         fs = s6["final_storage_J"]["section1"]
         for sc in ("A", "B"):
-            rows.append(_row(f"Table III {sc}: final storage (J)", fs[sc], s6["paper_table3"][sc]["final_storage_J"],
-                             "storage", fmt="{:.1f}", absolute=True))
+            rows.append(_row(ex, f"Table III {sc}: final storage (J)", fs[sc], s6["paper_table3"][sc]["final_storage_J"],
+                             "table3", fmt="{:.1f}", absolute=True))
         for name, imp in s6["improvement_A_percent"].items():
             p4 = s6["paper_table4"][name]
-            rows.append(_row(f"Table IV {name}: y_ca improvement of A (%)", imp["yca"], p4["yca"], "table4"))
-            rows.append(_row(f"Table IV {name}: final storage A (J)", s6["final_storage_J"][name]["A"],
-                             p4["final_storage_A_J"], "storage", fmt="{:.1f}", absolute=True))
+            rows.append(_row(ex, f"Table IV {name}: y_ca improvement of A (%)", imp["yca"], p4["yca"], "table4"))
+            rows.append(_row(ex, f"Table IV {name}: final storage A (J)", s6["final_storage_J"][name]["A"],
+                             p4["final_storage_A_J"], f"storage:{name}", fmt="{:.1f}", absolute=True))
         b_final = fs["B"]
         rows.append(["Fig 8: scenario B on section1", f"{'drains' if b_final > -50.0 else 'harvests'} "
                      f"(final {b_final:.1f} J from -50 J)", "drains (to -14.3 J)", "-",
-                     EXPLAIN["fig8"]])
+                     ex["fig8"]])
         rows.append(["Fig 8: scenario A switches on section1", str(s6["switches_A"]["section1"]), "several (figure)",
                      "-", ""])
     f3 = s.get("fig3")
     if f3:
         for k, x in f3["crossover"].items():
-            rows.append(_row(f"Fig 3 crossover {k} (self-powered {f3['self_powered_side'][k]})", x,
+            rows.append(_row(ex, f"Fig 3 crossover {k} (self-powered {f3['self_powered_side'][k]})", x,
                              _crossover(f3["paper_crossover"][k]), "fig3"))
     f7 = s.get("fig7")
     if f7:
         for name, e in f7["eta_equivalent"].items():
-            rows.append(_row(f"Fig 7 equivalent eta {name} (%)", 100 * e, 100 * f7["paper_eta"][name], "fig7",
+            rows.append(_row(ex, f"Fig 7 equivalent eta {name} (%)", 100 * e, 100 * f7["paper_eta"][name], "fig7",
                              fmt="{:.1f}"))
     header = ["item", "ours", "paper", "difference", "explanation (where above 10 %)"]
     write_csv(out_dir / "predictions.csv", header, rows)

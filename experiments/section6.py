@@ -5,11 +5,11 @@ import jax.numpy as jnp
 import numpy as np
 
 import railsusp_jax as rs
-from railsusp_jax.control import K_O_RHO, SwitchingSettings, switching_system
+from railsusp_jax.control import K_FRUGAL_RHO, K_O_RHO, SwitchingSettings, switching_system
 from railsusp_jax.metrics import electrical_energy_history, energy_history, ride_indices, switch_times
 from railsusp_jax.simulate import DiffraxSimulator, simulate
-from railsusp_jax.studies import (bundled_padded, em_result, lqr_result, md_table, passive_result, save_figure,
-                                  save_json, write_csv)
+from railsusp_jax.studies import (bundled_padded, em_result, em_study, lqr_result, lqr_study, md_table, passive_result,
+                                  save_figure, save_json, write_csv)
 
 NAME = "section6"
 TITLE = "Section VI - gain switching: Table III, Table IV, Fig 8, Fig 9 (mu = 15 %, E_ini = E_th = -50 J)"
@@ -65,6 +65,8 @@ def run(out_dir, quick=False, progress=print):
         B, WB = _storage_B(p, tp, em, settings)
         C = passive_result(p, tp)
         rA, rB, rC = (ride_indices(r) for r in (A, B, C))
+        kp = (em_study(p, rs.ActuatorParams(), tp, jnp.asarray(K_FRUGAL_RHO), substeps=4) if em
+              else lqr_study(p, tp, jnp.asarray(K_FRUGAL_RHO)))  # the frugal gain alone, for comparison
         WA = np.asarray(A["storage_J"])
         tt = np.asarray(A.t)
         st = switch_times(tt, np.asarray(A["lambda_s"]))
@@ -72,6 +74,8 @@ def run(out_dir, quick=False, progress=print):
         d.update({"final_storage_A_J": float(WA[-1]), "final_storage_B_J": float(WB[-1]),
                   "max_storage_A_J": float(WA.max()), "max_storage_B_J": float(WB.max()),
                   "switches_A": len(st), "switches_per_minute_A": len(st) / (tt[-1] / 60.0),
+                  "frugal_share_A": float(np.mean(np.asarray(A["lambda_s"]) > 0.5)),
+                  "frugal_only_improvement_percent": {k: 100 * (1 - float(kp[k] / rC[k])) for k in KEYS},
                   "improvement_A_percent": {k: 100 * (1 - float(rA[k] / rC[k])) for k in KEYS}})
         data[name] = d
         imp = d["improvement_A_percent"]
@@ -79,7 +83,8 @@ def run(out_dir, quick=False, progress=print):
         row = [name]
         for k, pv in zip(KEYS, pp[:6]):
             row += [imp[k], pv]
-        t4_rows.append(row + [d["final_storage_A_J"], pp[6], d["max_storage_A_J"] + 50.0])
+        t4_rows.append(row + [d["final_storage_A_J"], pp[6], d["max_storage_A_J"] + 50.0, 100 * d["frugal_share_A"],
+                              d["frugal_only_improvement_percent"]["yca"]])
         if name == "section1":
             series = {"t": tt, "WA": WA, "WB": WB, "lam": np.asarray(A["lambda_s"]),
                       "ts": [tt, B.valid(np.asarray(B.t)), C.valid(np.asarray(C.t))],
@@ -98,7 +103,8 @@ def run(out_dir, quick=False, progress=print):
         t3_rows.append(row)
     h3 = ["scenario"] + sum([[k, "paper"] for k in KEYS], []) + ["final storage (J)", "paper"]
     h4 = ["track"] + sum([[f"{k} %", "paper"] for k in KEYS], []) + ["final storage A (J)", "paper",
-                                                                     "max rise above E_th (J)"]
+                                                                     "max rise above E_th (J)", "A's time on K_p (%)",
+                                                                     "K_p alone: yca %"]
     write_csv(out_dir / "table3.csv", h3, t3_rows)
     write_csv(out_dir / "table4.csv", h4, t4_rows)
     save_json(out_dir / "section6.json", data)
@@ -150,6 +156,9 @@ def run(out_dir, quick=False, progress=print):
                         "final_storage_J": {k: {"A": v["final_storage_A_J"], "B": v["final_storage_B_J"]}
                                             for k, v in data.items()},
                         "switches_A": {k: v["switches_A"] for k, v in data.items()},
+                        "frugal_share_A": {k: v["frugal_share_A"] for k, v in data.items()},
+                        "frugal_only_improvement_percent": {k: v["frugal_only_improvement_percent"]
+                                                            for k, v in data.items()},
                         "improvement_A_percent": {k: v["improvement_A_percent"] for k, v in data.items()},
                         "paper_table3": {sc: dict(zip(KEYS + ("final_storage_J",), v)) for sc, v in PAPER_T3.items()},
                         "paper_table4": {k: dict(zip(KEYS + ("final_storage_A_J",), v)) for k, v in PAPER_T4.items()}}}

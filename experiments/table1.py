@@ -49,4 +49,6 @@ def run(out_dir, quick=False, progress=print):
           "says rad/s, see docs/conventions.md); ours beside the paper's. The reproducible quantity is the "
           "active/passive ratio.\n\n" + md_table(header, rows))
     ratios = {n: data[n]["active"]["yca"] / data[n]["passive"]["yca"] for n in data}
-    return {"markdown": md, "data": data, "summary": {"yca_ratio": ratios}}
+    return {"markdown": md, "data": data,
+            "summary": {"yca_ratio": ratios, "W_J": {n: data[n]["W_J"] for n in data},
+                        "paper_W_J": {n: PAPER[n][9] for n in data}}}

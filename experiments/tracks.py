@@ -70,7 +70,7 @@ def run(out_dir, quick=False, progress=print):
         ax.loglog(om, _expected_psd(kw, om), color="C3", lw=1.2,
                   label=f"fitted family (corner {kw['highpass_m']:.0f} m, tilt {kw['tilt']:+.2f})")
         ax.set_xlim(2 * np.pi / 600, 2 * np.pi / 2)
-        ax.set_ylim(1e-12, 1e-4)
+        ax.set_ylim(1e-10, 1e-4)
         ax.set_xlabel("spatial frequency Omega (rad/m)")
         ax.set_ylabel("one-sided PSD (m$^2$/(rad/m))")
         ax.grid(alpha=0.3, which="both")
@@ -105,7 +105,7 @@ def run(out_dir, quick=False, progress=print):
             "section 2's rough level to its 13.4 mm maximum fails: with ride and eta matched, the maximum "
             "reaches 10.7 mm even at 10x over the last 1 km.\n\n"
             "The earlier, uncalibrated stand-ins (hard 3-70 m band, plain German-low shape, "
-            "`python tracks/make_bundled.py --legacy DIR`) matched the ride within 4 % but not the eta at W = 0 "
+            "`python tracks/make_bundled.py --legacy DIR`) matched the ride within 3-9 % but not the eta at W = 0 "
             "or the track ordering:\n\n"
           + md_table(h_l, legacy_rows) + "\n\n![tracks](tracks/tracks.png)")
     return {"markdown": md, "data": data,
