@@ -145,9 +145,11 @@ def run(out_dir, quick=False, progress=print):
           "**Table III** (section1; RMS in mm/s^2 and mrad/s^2):\n\n" + md_table(h3, t3_rows)
           + "\n\n**Table IV** (improvement of A over passive, %" + ("; quick mode: section1 only" if quick else "")
           + "):\n\n" + md_table(h4, t4_rows)
-          + "\n\nOn the rough stand-ins (sections 2, 3) even K_p alone draws bursts of ~20 J within 0.3 s "
-            "(copper losses at the force peaks), so the store cannot be held within 5 J of E_th there by "
-            "switching between K_o and K_p; the last column shows how far it rises.\n\n"
+          + "\n\nOn the rough stand-ins (sections 2, 3) even K_p alone draws bursts of energy at the force peaks "
+            "(copper losses f^2 / c_eq), so the store cannot be held within 5 J of E_th there by switching "
+            "between K_o and K_p; the 'max rise' column shows how far it rises. The last two columns: the share "
+            "of the run scenario A spends on K_p, and what K_p alone improves (the paper's A improvements are "
+            "close to the latter).\n\n"
             "![fig8](section6/fig8.png)\n\n![fig9](section6/fig9.png)")
     return {"markdown": md, "data": data,
             "summary": {"max_rise_A_J": {k: v["max_storage_A_J"] + 50.0 for k, v in data.items()},
