@@ -39,8 +39,9 @@ def _explanations(s6, t1=None):
     if not s6:
         return ex
     share = s6["frugal_share_A"]["section1"]
-    used = {n: v["B"] + 50.0 for n, v in s6["final_storage_J"].items()}  # K_o's consumption (J) over each run
-    kp = {n: v["yca"] for n, v in s6["frugal_only_improvement_percent"].items()}
+    used = {n: v["B"] + 50.0 for n, v in s6["final_storage_J"].items() if n in s6["paper_table4"]}  # K_o's consumption (J) over each run
+    paper = s6["paper_table4"]
+    kp = {n: v["yca"] for n, v in s6["frugal_only_improvement_percent"].items() if n in paper}
     ex["table3"] = ("Scenario A runs on K_p while the store is above E_th. Here K_o alone (B) consumes "
                     f"{used['section1']:.1f} J over section 1 (paper: 35.7 J), so A spends only {100 * share:.0f} % "
                     "of the time on K_p and rides close to B; the paper's A, with about the ride of K_p, had its "
@@ -61,7 +62,7 @@ def _explanations(s6, t1=None):
     ex["table4"] = ("The paper's Table IV improvements (29-36 % in y_ca) are those of the frugal gain K_p alone "
                     "(" + " / ".join(f"{v:.0f}" for v in kp.values()) + " % on the stand-ins): its A ran mostly on "
                     "K_p. Ours runs mostly on K_o (time on K_p: " + " / ".join(
-                        f"{100 * v:.0f}" for v in s6["frugal_share_A"].values()) + " %), for the reason given for "
+                        f"{100 * v:.0f}" for n, v in s6["frugal_share_A"].items() if n in paper) + " %), for the reason given for "
                     "Table III A, and improves about as much as K_o.")
     ex["fig8"] = ("Scenario B's sign is a prediction (not tuned): the full model's net electrical energy of K_o "
                   f"at mu 15 %, here {used['section1']:+.1f} J on section 1; see Table III B's storage.")
@@ -113,6 +114,8 @@ def run(out_dir, quick=False, progress=print, summaries=None):
             rows.append(_row(ex, f"Table III {sc}: final storage (J)", fs[sc], s6["paper_table3"][sc]["final_storage_J"],
                              "table3", fmt="{:.1f}", absolute=True))
         for name, imp in s6["improvement_A_percent"].items():
+            if name not in s6["paper_table4"]:
+                continue  # the stress track is not in the paper
             p4 = s6["paper_table4"][name]
             rows.append(_row(ex, f"Table IV {name}: y_ca improvement of A (%)", imp["yca"], p4["yca"], "table4"))
             rows.append(_row(ex, f"Table IV {name}: final storage A (J)", s6["final_storage_J"][name]["A"],

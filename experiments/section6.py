@@ -55,22 +55,33 @@ def run(out_dir, quick=False, progress=print):
     settings = SwitchingSettings(mu=MU)
     data, t4_rows = {}, []
     series = {}
-    names = ("section1",) if quick else ("section1", "section2", "section3")
+    names = ("section1",) if quick else ("section1", "section2", "section3", "stress")
+    guard_rows = []
     for name in names:
         progress(f"{name}: scenario A (switching, {label})")
         t = rs.bundled_track(name)
         A = _switching(switching_system(p, settings=settings, electromechanical=em), t)
+        progress(f"{name}: scenario A' (guarded)")
+        Ag = _switching(switching_system(p, settings=settings, electromechanical=em, guarded=True), t)
         progress(f"{name}: scenarios B, C")
-        tp = bundled_padded(name)  # B and C share the compiled programs of Table I
+        tp = bundled_padded(name) if name in PAPER_T4 else t  # B and C share the compiled programs of Table I
         B, WB = _storage_B(p, tp, em, settings)
         C = passive_result(p, tp)
-        rA, rB, rC = (ride_indices(r) for r in (A, B, C))
+        rA, rB, rC, rG = (ride_indices(r) for r in (A, B, C, Ag))
         kp = (em_study(p, rs.ActuatorParams(), tp, jnp.asarray(K_FRUGAL_RHO), substeps=4) if em
               else lqr_study(p, tp, jnp.asarray(K_FRUGAL_RHO)))  # the frugal gain alone, for comparison
         WA = np.asarray(A["storage_J"])
         tt = np.asarray(A.t)
         st = switch_times(tt, np.asarray(A["lambda_s"]))
-        d = {s: {k: float(r[k]) * 1e3 for k in KEYS} for s, r in (("A", rA), ("B", rB), ("C", rC))}
+        d = {s: {k: float(r[k]) * 1e3 for k in KEYS} for s, r in (("A", rA), ("B", rB), ("C", rC), ("A'", rG))}
+        WG = np.asarray(Ag["storage_J"])
+        d["guarded"] = {"final_storage_J": float(WG[-1]), "max_rise_J": float(WG.max()) - settings.E_th,
+                        "active_share": float(np.mean(np.asarray(Ag["guard_level"]) > 0.5)),
+                        "improvement_percent": {k: 100 * (1 - float(rG[k] / rC[k])) for k in KEYS},
+                        "ride_between_B_and_C": all(float(rB[k]) <= float(rG[k]) <= float(rC[k]) for k in KEYS)}
+        guard_rows.append([name, 100 * (1 - float(rA["yca"] / rC["yca"])), 100 * (1 - float(rG["yca"] / rC["yca"])),
+                           float(WA.max()) - settings.E_th, d["guarded"]["max_rise_J"], float(WA[-1]), float(WG[-1]),
+                           100 * d["guarded"]["active_share"], "yes" if d["guarded"]["ride_between_B_and_C"] else "NO"])
         d.update({"final_storage_A_J": float(WA[-1]), "final_storage_B_J": float(WB[-1]),
                   "max_storage_A_J": float(WA.max()), "max_storage_B_J": float(WB.max()),
                   "switches_A": len(st), "switches_per_minute_A": len(st) / (tt[-1] / 60.0),
@@ -79,14 +90,14 @@ def run(out_dir, quick=False, progress=print):
                   "improvement_A_percent": {k: 100 * (1 - float(rA[k] / rC[k])) for k in KEYS}})
         data[name] = d
         imp = d["improvement_A_percent"]
-        pp = PAPER_T4[name]
+        pp = PAPER_T4.get(name, ("-",) * 7)
         row = [name]
         for k, pv in zip(KEYS, pp[:6]):
             row += [imp[k], pv]
         t4_rows.append(row + [d["final_storage_A_J"], pp[6], d["max_storage_A_J"] + 50.0, 100 * d["frugal_share_A"],
                               d["frugal_only_improvement_percent"]["yca"]])
         if name == "section1":
-            series = {"t": tt, "WA": WA, "WB": WB, "lam": np.asarray(A["lambda_s"]),
+            series = {"t": tt, "WA": WA, "WB": WB, "WG": WG, "tG": np.asarray(Ag.t), "lam": np.asarray(A["lambda_s"]),
                       "ts": [tt, B.valid(np.asarray(B.t)), C.valid(np.asarray(C.t))],
                       "yc": [r.valid(np.asarray(r["yc_dd"])) for r in (A, B, C)],
                       "psic": [r.valid(np.asarray(r["psic_dd"])) for r in (A, B, C)]}
@@ -113,6 +124,8 @@ def run(out_dir, quick=False, progress=print):
     fig, ax = plt.subplots(figsize=(7, 4.2))
     ax.plot(tt, series["WA"], "r-", label="A: switching K_o / K_p")
     ax.plot(series["ts"][1], series["WB"], "b-", label="B: K_o only")
+    ax.plot(series["tG"], series["WG"], "-", color="C2", label=f"A': guarded (ceiling E_th + {settings.guard_margin_J:g} J)")
+    ax.axhline(settings.E_th + settings.guard_margin_J, color="C2", ls=":", lw=0.8)
     ax.axhline(-50.0, color="k", ls="--", lw=0.8, label="E_ini = E_th = -50 J")
     ax2 = ax.twinx()
     ax2.plot(tt, series["lam"], color="grey", lw=0.6, alpha=0.6)
@@ -120,7 +133,7 @@ def run(out_dir, quick=False, progress=print):
     ax2.set_ylim(-0.05, 3)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("storage level W (J)  (negative = energy in store)")
-    ax.set_title(f"Fig 8 reproduction: section1 (synthetic stand-in), {label}", fontsize=9)
+    ax.set_title(f"Fig 8 reproduction: section1 (synthetic stand-in), {label}; A' = guarded law", fontsize=9)
     ax.legend(fontsize=8, loc="upper left")
     save_figure(fig, out_dir / "fig8.png")
     plt.close(fig)
@@ -150,9 +163,16 @@ def run(out_dir, quick=False, progress=print):
             "between K_o and K_p; the 'max rise' column shows how far it rises. The last two columns: the share "
             "of the run scenario A spends on K_p, and what K_p alone improves (the paper's A improvements are "
             "close to the latter).\n\n"
-            "![fig8](section6/fig8.png)\n\n![fig9](section6/fig9.png)")
+            + "\n\n**Guarded law (scenario A')** beside the paper's (A): eq (18) plus the energy guard "
+            f"(ceiling E_th + {settings.guard_margin_J:g} J; the converter voltage is steered onto v_a i_a <= 0, see "
+            "docs/conventions.md), on the three sections and on the stress track (twice section 3's RMS):\n\n"
+            + md_table(["track", "A: y_ca improvement %", "A': y_ca improvement %", "A: max rise above E_th (J)",
+                        "A': max rise (J)", "A: final storage (J)", "A': final storage (J)", "A': guard active (% of run)",
+                        "A' ride between B and C on every index"], guard_rows)
+            + "\n\n![fig8](section6/fig8.png)\n\n![fig9](section6/fig9.png)")
     return {"markdown": md, "data": data,
             "summary": {"max_rise_A_J": {k: v["max_storage_A_J"] + 50.0 for k, v in data.items()},
+                        "guarded": {k: v["guarded"] for k, v in data.items()},
                         "actuator": "electromechanical" if em else "ideal",
                         "table3": {sc: dict(s1[sc]) for sc in ("A", "B", "C")},
                         "final_storage_J": {k: {"A": v["final_storage_A_J"], "B": v["final_storage_B_J"]}

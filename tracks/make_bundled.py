@@ -9,7 +9,8 @@ RMS are Table I's; the seed (of 0..15) is the one whose maximum is closest to Ta
 Section 2's last 1.5 km carry 3x the level of the rest ("smooth and rough parts"). Each
 file's header records the generator's arguments, the targets and what the fit reached.
 
-    python tracks/make_bundled.py             # calibrate and write tracks/section1..3.csv (~3 min)
+    python tracks/make_bundled.py             # calibrate and write tracks/section1..3.csv, stress.csv (~2 min)
+    python tracks/make_bundled.py --stress    # only tracks/stress.csv (twice section 3's RMS)
     python tracks/make_bundled.py --check     # regenerate from the recorded arguments, compare bytes
     python tracks/make_bundled.py --legacy D  # the earlier, uncalibrated stand-ins into folder D
 """
@@ -40,13 +41,14 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true", help="regenerate each bundled file and compare its data bytes")
     ap.add_argument("--legacy", metavar="DIR", help="write the earlier uncalibrated stand-ins into DIR")
+    ap.add_argument("--stress", action="store_true", help="write only tracks/stress.csv")
     args = ap.parse_args(argv)
     import jax
 
     jax.config.update("jax_enable_x64", True)
     from railsusp_jax.track import write_track
 
-    from railsusp_jax.track import BUNDLED
+    from railsusp_jax.track import BUNDLED, EXTRA_BUNDLED
 
     if args.legacy:
         from railsusp_jax.studies import legacy_stand_in
@@ -57,12 +59,15 @@ def main(argv=None):
             write_track(out / f"{name}.csv", legacy_stand_in(name))
             print(f"{out / name}.csv (legacy)")
         return 0
+    if args.stress:
+        write_stress()
+        return 0
     if args.check:
         import tempfile
 
         bad = 0
         with tempfile.TemporaryDirectory() as d:
-            for name in BUNDLED:
+            for name in BUNDLED + EXTRA_BUNDLED:
                 f = HERE / f"{name}.csv"
                 same = data_lines(write_track(Path(d) / f.name, regenerate(f))) == data_lines(f)
                 bad += not same
@@ -79,7 +84,19 @@ def main(argv=None):
               f"{100 * a['eta_at_W0']:.2f} % ({r['eta_at_W0_pp']:+.2f} pp), max {a['max_mm']:.2f} mm "
               f"(target {target.max_mm:g}), A+/A- {a['A_plus']:.0f}/{a['A_minus']:.0f} J "
               f"(paper-implied {target.A_plus:.0f}/{target.A_minus:.0f})")
+    write_stress()
     return 0
+
+
+def write_stress():
+    """tracks/stress.csv from the (new) section3.csv: twice its RMS, same family, another seed."""
+    from railsusp_jax.studies import stress_track
+    from railsusp_jax.track import load_track, write_track
+
+    t = stress_track(load_track(HERE / "section3.csv"))
+    write_track(HERE / "stress.csv", t)
+    i = t.info()
+    print(f"stress: RMS {i['rms_mm']:.2f} mm, max {i['max_mm']:.2f} mm, {i['length_km']:g} km")
 
 
 if __name__ == "__main__":

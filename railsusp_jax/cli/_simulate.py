@@ -14,12 +14,17 @@ def add_parser(sub):
     s = sub.add_parser("simulate", help="simulate the vehicle over a track and print ride indices",
                        parents=[vehicle_parent(), weights_parent(), energy_parent(), json_parent()])
     s.add_argument("--track", required=True, help="bundled name (section1..3) or CSV path")
-    s.add_argument("--controller", default="passive", choices=["passive", "lqr", "switching"],
-                   help="passive (scenario C), lqr = K_o (B), switching = eq (18) K_o/frugal gain (A)")
+    s.add_argument("--controller", default="passive", choices=["passive", "lqr", "switching", "guarded"],
+                   help="passive (scenario C), lqr = K_o (B), switching = eq (18) K_o/frugal gain (A), "
+                        "guarded = eq (18) plus an energy guard that keeps the store below E_th + margin (A')")
     s.add_argument("--E-ini", dest="E_ini", type=finite, default=-50.0, help="initial storage level (J)")
     s.add_argument("--E-th", dest="E_th", type=finite, default=-50.0, help="switching threshold (J)")
     s.add_argument("--hysteresis", type=positive, default=1.0, help="hysteresis band (J)")
     s.add_argument("--ramp-time", type=positive, default=0.5, help="lambda_s ramp time (s)")
+    s.add_argument("--guard-margin", type=positive, default=2.0,
+                   help="guarded: the store is held below E_th + margin (J)")
+    s.add_argument("--guard-width", type=positive, default=1.0,
+                   help="guarded: band below the ceiling over which the guard is blended in (J)")
     s.add_argument("--engine", default="auto", choices=["auto", "foh", "diffrax"])
     s.add_argument("--actuator", default="ideal", choices=["ideal", "electromechanical"],
                    help="ideal force (U = -Kx) or DC motor + ball screw with PI force loop (eq 15)")
@@ -46,6 +51,10 @@ def _text(out, args, track, p) -> str:
         lines.append(f"  storage: final {out['final_storage_J']:.2f} J, max {out['max_storage_J']:.2f} J (E_th "
                      f"{args.E_th:g} J)" + (f", {out['switches']} switches ({out['switches_per_minute']:.1f}/min)"
                                             if "switches" in out else "") + "\n")
+    if "guard" in out:
+        g = out["guard"]
+        lines.append(f"  guard: ceiling {g['ceiling_J']:.2f} J, active {100 * g['time_share_active']:.1f} % of the run, "
+                     f"max rise above E_th {g['max_rise_above_E_th_J']:.2f} J\n")
     if "energy_electrical" in out:
         e, a = out["energy_electrical"], out["actuator"]
         lines.append(f"  electrical energy v_a i_a (mu {args.mu:g}): E+ {e['E_plus']:.2f} J, E- {e['E_minus']:.2f} J, "
@@ -63,13 +72,13 @@ def run(args) -> int:
     p = vehicle(args)
     track = resolve_track(args.track)
     sw = SwitchingSettings(E_ini=args.E_ini, E_th=args.E_th, hysteresis_J=args.hysteresis, ramp_time_s=args.ramp_time,
-                           mu=args.mu, eta=args.eta)
+                           mu=args.mu, eta=args.eta, guard_margin_J=args.guard_margin, guard_width_J=args.guard_width)
     res = run_case(track, p, controller=args.controller, engine=args.engine, rho=args.rho, eta=args.eta,
                    mu=args.mu, actuator=args.actuator, act=actuator(args), substeps=args.substeps,
                    voltage_limit=args.voltage_limit, current_limit=args.current_limit, switching=sw)
     out = case_json(res)
     out["track"] = track_meta(track)
-    if res.controller != "switching" and res.actuator == "ideal" and res.sim is not None:
+    if res.controller not in ("switching", "guarded") and res.actuator == "ideal" and res.sim is not None:
         out["comfort"] = comfort_indices(res.sim)
     emit(out, args.json, _text(out, args, track, p))
     return 0

@@ -26,6 +26,29 @@ max|P| / band (reported as switches per minute and bounded in the tests). The
 positive parts p^+ use a softplus of width ``power_smooth_W`` (0.01 W: ~0.01 J bias
 over section1, see :mod:`railsusp_jax.energy`).
 
+Guarded law (``guarded=True``, scenario A'): switching between two LQR gains cannot bound
+the energy drawn (the frugal gain still draws at the force peaks), so as the store drains
+towards a ceiling E_th + ``guard_margin_J`` the actuator is steered onto the set of operating
+points that draw no net electrical energy. The level of the guard is a logistic of the
+storage level, 1/2 at E_th + margin - width / 2 and ~0.98 at E_th + margin, so ride and
+storage stay differentiable in the margin, E_th and the gains.
+
+- Ideal actuator (eq 14): the set is f zdot <= 0; the demanded force is blended towards its
+  smooth projection onto [min(0, -c zdot), max(0, -c zdot)] with c = 1e9 N s/m (the
+  unbounded side of the half-line).
+- Electromechanical actuator: what drains the store is the converter's power v_a i_a, so the
+  set is taken where it is exact, at the converter: v_a is blended towards its projection onto
+  [min(0, -r_arm i_a), max(0, -r_arm i_a)], between the short circuit (damping c_eq) and a load
+  of r_arm (damping c_eq / 2), where v_a i_a <= 0; the PI integrators hold while the guard acts
+  (conditional integration). Projecting the *force demand* onto the interval between 0 and
+  -c_eq zdot instead (the set that f zdot + f^2 / c_eq <= 0 gives with k_e = k_t) makes the
+  demand a velocity feedback of gain c_eq through the high-gain PI force loop and the screw
+  spring: measured, the loop goes unstable (the store drains by 1e4-1e10 J).
+
+The projections are smooth clamps (softplus widths ``guard_smooth_N``, ``guard_smooth_V``);
+the residual above the margin (smoothing, the blend's finite slope) is measured in the tests
+and the report.
+
 Integration: diffrax Tsit5 with a PID controller whose steps are clipped to the
 (sub)sample grid of the track input (``ClipStepSizeController(step_ts=...)``).
 """
@@ -54,6 +77,10 @@ class SwitchingSettings(eqx.Module):
     power_smooth_W: float = 0.01  #: softplus width of p^+ in the storage equation
     eta: float = 0.35  #: actuator loss (ideal actuator, eq 14)
     mu: float = 0.15  #: storage loss
+    guard_margin_J: float = 2.0  #: guarded law: full projection at W = E_th + margin
+    guard_width_J: float = 1.0  #: the projection is blended in over about this band below it
+    guard_smooth_N: float = 1.0  #: softplus width of the smooth force clamp (ideal actuator, N)
+    guard_smooth_V: float = 0.05  #: softplus width of the smooth voltage clamp (electromechanical, V)
 
 
 class SwitchingSystem(eqx.Module):
@@ -72,10 +99,19 @@ class SwitchingSystem(eqx.Module):
     offsets: jnp.ndarray
     base_outputs: tuple = eqx.field(static=True)
     electrical: bool = eqx.field(static=True, default=False)
+    #: guarded law: bound of the regenerative force interval, f in [0, -c_guard zdot] (N s/m)
+    #: ideal actuator: f in [min(0, -c zdot), max(0, -c zdot)] (1e9 N s/m: the half-line f zdot <= 0);
+    #: electromechanical: v_a in [min(0, -c i_a), max(0, -c i_a)] with c = r_arm: between the short
+    #: circuit (damping c_eq) and a load of r_arm (damping c_eq / 2), so v_a i_a <= 0
+    c_guard: jnp.ndarray | float = 1e9
+    inductance: jnp.ndarray | float = 1.0  #: l_arm (the voltage correction enters di_a/dt / l_arm)
+    current_rows: tuple = eqx.field(static=True, default=())
+    integrator_rows: tuple = eqx.field(static=True, default=())
+    guarded: bool = eqx.field(static=True, default=False)
 
     @property
     def outputs(self):
-        return self.base_outputs + ("storage_J", "lambda_s", "mode_flag")
+        return self.base_outputs + ("storage_J", "lambda_s", "mode_flag") + (("guard_level",) if self.guarded else ())
 
     @property
     def n_plant(self):
@@ -88,19 +124,51 @@ class SwitchingSystem(eqx.Module):
     def initial_state(self):
         return jnp.zeros(self.n_states).at[self.n_plant].set(self.settings.E_ini)
 
-    def demand(self, X, lam):
-        K = (1.0 - lam) * self.K_o + lam * self.K_frugal
-        return -K @ X[:NX]
-
-    def power(self, X, u, w):
+    def guard_level(self, W):
+        """0 (off) .. 1 (full projection): 1/2 at E_th + margin - width / 2, ~0.98 at E_th + margin."""
         s = self.settings
+        return jax.nn.sigmoid((W - (s.E_th + s.guard_margin_J - 0.5 * s.guard_width_J)) / (s.guard_width_J / 8.0))
+
+    def _clamp(self, x, c, q, eps):
+        """Smooth projection of x onto [min(0, -c q), max(0, -c q)] (softplus width eps)."""
+
+        def sp(a):
+            return eps * jax.nn.softplus(a / eps)
+
+        lo, hi = -sp(c * q), sp(-c * q)
+        return x - sp(x - hi) + sp(lo - x)
+
+    def demand(self, X, lam, W=None, w=None):
+        """Eq (18) force demand; ideal actuator with the guard: blended towards f zdot <= 0."""
+        K = (1.0 - lam) * self.K_o + lam * self.K_frugal
+        u = -K @ X[:NX]
+        if not self.guarded or self.electrical:
+            return u
+        y0 = self.C @ X + self.D @ w
+        o = self.base_outputs
+        zd = jnp.stack([y0[o.index("zdot1")], y0[o.index("zdot2")]])
+        return u + self.guard_level(W) * (self._clamp(u, self.c_guard, zd, self.settings.guard_smooth_N) - u)
+
+    def voltage_correction(self, X, u, w, W):
+        """Electromechanical guard: (v_a, i_a, correction dv of v_a, guard level). The converter's
+        voltage is blended towards the set v_a i_a <= 0 (no electrical energy drawn from the store)."""
         y = self.C @ X + self.Du @ u + self.D @ w
         o = self.base_outputs
+        v = jnp.stack([y[o.index("v_a1")], y[o.index("v_a2")]])
+        i = jnp.stack([y[o.index("i_a1")], y[o.index("i_a2")]])
+        if not self.guarded:
+            return v, i, jnp.zeros(2), 0.0
+        g = self.guard_level(W)
+        return v, i, g * (self._clamp(v, self.c_guard, i, self.settings.guard_smooth_V) - v), g
+
+    def power(self, X, u, w, W=None):
+        s = self.settings
         if self.electrical:
-            v = jnp.stack([y[o.index("v_a1")], y[o.index("v_a2")]])
-            i = jnp.stack([y[o.index("i_a1")], y[o.index("i_a2")]])
-            pos, neg = electrical_power_parts(v * i, s.mu, s.power_smooth_W)
+            v, i, dv, _ = self.voltage_correction(X, u, w, W)
+            pos, neg = electrical_power_parts((v + dv) * i, s.mu, s.power_smooth_W)
             return jnp.sum(pos + neg)
+        y = self.C @ X + self.Du @ u + self.D @ w
+        o = self.base_outputs
         U = jnp.stack([y[o.index("U1")], y[o.index("U2")]])
         zd = jnp.stack([y[o.index("zdot1")], y[o.index("zdot2")]])
         pos, neg = eq14_power_parts(U * zd, s.eta, s.mu, s.power_smooth_W)
@@ -110,9 +178,14 @@ class SwitchingSystem(eqx.Module):
         s = self.settings
         n = self.n_plant
         X, W, h, lam = Z[:n], Z[n], Z[n + 1], Z[n + 2]
-        u = self.demand(X, lam)
+        u = self.demand(X, lam, W, w)
         dX = self.A @ X + self.Bu @ u + self.E @ w
-        dW = self.power(X, u, w)
+        if self.guarded and self.electrical:
+            # the corrected voltage drives the winding; the PI integrators hold while the guard acts
+            _, _, dv, g = self.voltage_correction(X, u, w, W)
+            dX = dX.at[jnp.asarray(self.current_rows)].add(dv / self.inductance)
+            dX = dX.at[jnp.asarray(self.integrator_rows)].multiply(1.0 - g)
+        dW = self.power(X, u, w, W)
         on = jax.nn.sigmoid((W - s.E_th) / s.relay_width_J)
         off = jax.nn.sigmoid((s.E_th - s.hysteresis_J - W) / s.relay_width_J)
         dh = (on * (1 - h) - off * h) / s.relay_time_s
@@ -124,19 +197,26 @@ class SwitchingSystem(eqx.Module):
 
         def one(Z, w):
             X, lam = Z[:n], Z[n + 2]
-            u = self.demand(X, lam)
-            return jnp.concatenate([self.C @ X + self.Du @ u + self.D @ w, Z[n:n + 3]])
+            u = self.demand(X, lam, Z[n], w)
+            y = self.C @ X + self.Du @ u + self.D @ w
+            if self.guarded and self.electrical:
+                _, _, dv, _ = self.voltage_correction(X, u, w, Z[n])
+                o = self.base_outputs
+                y = y.at[jnp.asarray([o.index("v_a1"), o.index("v_a2")])].add(dv)
+            extra = [self.guard_level(Z[n])[None]] if self.guarded else []
+            return jnp.concatenate([y, Z[n:n + 3]] + extra)
 
         return jax.vmap(one)(Zs, Ws)
 
 
 def switching_system(p: VehicleParams, weights_o=None, weights_frugal=None,
                      settings: SwitchingSettings | None = None, actuator: ActuatorParams | None = None,
-                     electromechanical: bool | None = None) -> SwitchingSystem:
+                     electromechanical: bool | None = None, guarded: bool = False) -> SwitchingSystem:
     """Plant built once, K_o and the frugal gain designed on it, eq (18) closed around them.
 
     ``actuator``: None for the ideal actuator, ActuatorParams for the electromechanical one
-    (``electromechanical=True`` with no actuator uses Table VI)."""
+    (``electromechanical=True`` with no actuator uses Table VI). ``guarded``: add the
+    energy guard (scenario A', see the module docstring)."""
     settings = SwitchingSettings() if settings is None else settings
     if electromechanical and actuator is None:
         actuator = ActuatorParams()
@@ -159,11 +239,14 @@ def switching_system(p: VehicleParams, weights_o=None, weights_frugal=None,
                 act.pi_proportional_gain)
         return SwitchingSystem(A=lin.A, Bu=Bu, E=lin.E, C=lin.C, Du=Du, D=lin.D, K_o=K_o, K_frugal=K_f,
                                settings=settings, speed=plant.speed, offsets=plant.offsets,
-                               base_outputs=lin.outputs, electrical=True)
+                               base_outputs=lin.outputs, electrical=True, c_guard=act.winding_resistance, guarded=guarded,
+                               inductance=act.winding_inductance, current_rows=(NX, NX + NA),
+                               integrator_rows=(NX + 5, NX + NA + 5))
     A, B, F, Cx, Du_, Dw = plant
     nx = A.shape[0]
     C = jnp.concatenate([Cx, jnp.zeros((2, nx))])  # U1, U2 rows come from the demand
     Du = jnp.concatenate([Du_, jnp.eye(2)])
     D = jnp.concatenate([Dw, jnp.zeros((2, 4))])
     return SwitchingSystem(A=A, Bu=B, E=F, C=C, Du=Du, D=D, K_o=K_o, K_frugal=K_f, settings=settings,
-                           speed=plant.speed, offsets=plant.offsets, base_outputs=VEHICLE_OUTPUTS, electrical=False)
+                           speed=plant.speed, offsets=plant.offsets, base_outputs=VEHICLE_OUTPUTS, electrical=False,
+                           guarded=guarded)

@@ -10,7 +10,7 @@ from ._batch import (bundled_padded, em_result, em_study, lqr_result, lqr_study,
                      summarise)
 from ._calibration import (PAPER_TARGETS, TABLE2_ETAS, TABLE2_MU, TABLE2_W, Calibration, StandInTarget,
                            calibrate_stand_in, legacy_stand_in, paper_eta_at_zero_W, paper_implied_works,
-                           stand_in_responses)
+                           stand_in_responses, stress_track)
 from ._cases import ACTUATORS, CONTROLLERS, CaseResult, case_json, run_case
 from ._report import SYNTHETIC_NOTE, md_table, save_figure, save_json, synthetic_note, write_csv
 from ._sensitivity import OUTPUT_KEYS, PARAM_KEYS, default_theta, ride_and_energy, sensitivity
@@ -28,7 +28,7 @@ def __getattr__(name):
 __all__ = [
     "bundled_padded", "em_result", "em_study", "lqr_result", "lqr_study", "passive_result", "passive_studies", "passive_study",
     "summarise", "PAPER_TARGETS", "TABLE2_ETAS", "TABLE2_MU", "TABLE2_W", "Calibration", "StandInTarget",
-    "calibrate_stand_in", "legacy_stand_in", "paper_eta_at_zero_W", "paper_implied_works", "stand_in_responses", "ACTUATORS", "CONTROLLERS", "CaseResult", "case_json", "run_case",
+    "calibrate_stand_in", "legacy_stand_in", "paper_eta_at_zero_W", "paper_implied_works", "stand_in_responses", "stress_track", "ACTUATORS", "CONTROLLERS", "CaseResult", "case_json", "run_case",
     "default_validation", "read_result", "run_codesign", "summary_text", "write_outputs",
     "SYNTHETIC_NOTE", "md_table", "save_figure", "save_json", "synthetic_note", "write_csv",
     "OUTPUT_KEYS", "PARAM_KEYS", "default_theta", "ride_and_energy", "sensitivity",

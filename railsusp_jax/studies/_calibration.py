@@ -239,3 +239,22 @@ def stand_in_responses(track: Track, p: VehicleParams | None = None, rho=K_O_RHO
     ap, am = float(b["A_plus"]), float(b["A_minus"])
     return {"passive_yca": float(a["yca"]), "eta_at_W0": float(eta_at_zero_W(ap, am, TABLE2_MU)), "A_plus": ap,
             "A_minus": am, "rms_mm": info["rms_mm"], "max_mm": info["max_mm"]}
+
+
+#: the stress track: section 3's calibrated family at twice its RMS, another seed
+STRESS = {"base": "section3", "rms_factor": 2.0, "seed": 101}
+
+
+def stress_track(section3: Track | None = None) -> Track:
+    """Twice section 3's RMS in section 3's fitted spectral family (a fresh seed): the track on which
+    the energy guard is stressed (bundled as ``stress``)."""
+    from ..track import bundled_track, synthesis_kwargs_from_provenance
+
+    base = bundled_track(STRESS["base"]) if section3 is None else section3
+    kw = synthesis_kwargs_from_provenance(base.provenance)
+    kw.update(rms_mm=STRESS["rms_factor"] * kw["rms_mm"], seed=STRESS["seed"])
+    t = synthesize_track(name="stress", **kw)
+    prov = dict(t.provenance)
+    prov["stress"] = (f"{STRESS['rms_factor']:g}x the RMS of {STRESS['base']} in its calibrated spectral family, "
+                      f"seed {STRESS['seed']} (railsusp_jax.studies.stress_track)")
+    return make_track(np.asarray(t.distance), np.asarray(t.lateral), name="stress", provenance=prov)

@@ -25,7 +25,7 @@ from ..model import ActuatorParams, VehicleParams
 from ..simulate import Simulation, diffrax_simulator, simulate
 from ..track import Track
 
-CONTROLLERS = ("passive", "lqr", "switching")
+CONTROLLERS = ("passive", "lqr", "switching", "guarded")
 ACTUATORS = ("ideal", "electromechanical")
 
 
@@ -119,7 +119,8 @@ def run_case(track: Track, p: VehicleParams, controller: str = "passive", engine
              substeps: int | None = None, voltage_limit=None, current_limit=None,
              switching: SwitchingSettings | None = None, rho_frugal=None) -> CaseResult:
     """Simulate one case. Scenarios of Section VI: A = ``controller="switching"``,
-    B = ``"lqr"`` (K_o only, with its storage history), C = ``"passive"``."""
+    B = ``"lqr"`` (K_o only, with its storage history), C = ``"passive"``; A' = ``"guarded"``
+    (eq 18 with the energy guard of :mod:`railsusp_jax.control`)."""
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; expected one of {CONTROLLERS}")
     if actuator not in ACTUATORS:
@@ -132,22 +133,22 @@ def run_case(track: Track, p: VehicleParams, controller: str = "passive", engine
     sub = (DEFAULT_SUBSTEPS if em else 1) if substeps is None else substeps
     n_samples = (len(track.distance) - 1) * (1 if controller == "passive" else sub) + 1
     if n_samples > LONG_SAMPLES:
-        if controller == "switching" or voltage_limit is not None or current_limit is not None or eng == "diffrax":
+        if controller in ("switching", "guarded") or voltage_limit is not None or current_limit is not None or eng == "diffrax":
             raise ValueError(f"track {track.name!r}: {n_samples} samples; the diffrax engine (switching, limits) "
                              f"keeps the whole run in memory and takes at most {LONG_SAMPLES}: crop the track "
                              "(Track.crop) or use the FOH cases (passive, lqr) that run long tracks in chunks")
         return _long_case(track, p, controller, rho, eta, mu, act, sub, settings)
     if controller == "passive":
         if em:
-            raise ValueError("--actuator electromechanical needs --controller lqr (or switching)")
+            raise ValueError("--actuator electromechanical needs --controller lqr, switching or guarded")
         sim, r, d, A = _PASSIVE(p, track, engine=engine)
         _require_stable(A, "the passive vehicle", p)
         _check_finite(sim, "the passive simulation")
         return CaseResult("passive", actuator, sim, r, d, float(p.speed), eng)
     w = OutputWeights.of(rho)
-    if controller == "switching":
+    if controller in ("switching", "guarded"):
         return _switching_case(track, p, act, settings, w, OutputWeights.of(rho_frugal) if rho_frugal is not None
-                               else None, 1 if substeps is None else substeps)
+                               else None, 1 if substeps is None else substeps, guarded=controller == "guarded")
     limited = voltage_limit is not None or current_limit is not None
     if limited and not em:
         raise ValueError("--voltage-limit/--current-limit need --actuator electromechanical")
@@ -199,7 +200,7 @@ def _long_case(track, p, controller, rho, eta, mu, act, substeps, settings) -> C
     em = act is not None
     if controller == "passive":
         if em:
-            raise ValueError("--actuator electromechanical needs --controller lqr (or switching)")
+            raise ValueError("--actuator electromechanical needs --controller lqr, switching or guarded")
         system, sol = build_system(p, "passive")
         _require_stable(system.A, "the passive vehicle", p)
         s = long_run_summary(system, track, substeps=1)
@@ -230,15 +231,16 @@ def _long_case(track, p, controller, rho, eta, mu, act, substeps, settings) -> C
                       equivalent_eta=float(equivalent_eta(elec.W, s.works.plus, s.works.minus, mu)))
 
 
-def _switching_case(track, p, act, settings, w_o, w_f, substeps) -> CaseResult:
+def _switching_case(track, p, act, settings, w_o, w_f, substeps, guarded=False) -> CaseResult:
     # the storage is an ODE state (exact quadrature): no substeps needed for the energy; the adaptive
     # solver resolves the 200-300 Hz actuator modes between the 5 ms samples itself
-    system = switching_system(p, w_o, w_f, settings, act)
+    system = switching_system(p, w_o, w_f, settings, act, guarded=guarded)
     sim, r, d, t, finite = _SWITCHING(system, track, substeps=substeps)
     if not bool(finite):
-        raise NumericalError("the switching simulation produced non-finite values (unstable loop or solver failure)")
+        raise NumericalError(f"the {'guarded' if guarded else 'switching'} simulation produced non-finite values "
+                             "(unstable loop or solver failure)")
     t = np.asarray(t)
-    return CaseResult("switching", "electromechanical" if act is not None else "ideal", sim, r, d, float(p.speed), "diffrax", substeps, w_o, settings.eta, settings.mu,
+    return CaseResult("guarded" if guarded else "switching", "electromechanical" if act is not None else "ideal", sim, r, d, float(p.speed), "diffrax", substeps, w_o, settings.eta, settings.mu,
                       actuator_params=act, storage=(t, np.asarray(sim["storage_J"])),
                       blend=np.asarray(sim["lambda_s"]), settings=settings,
                       weights_frugal=OutputWeights.of(K_FRUGAL_RHO if w_f is None else w_f))
@@ -250,10 +252,15 @@ def case_json(r: CaseResult) -> dict:
     if r.controller == "passive":
         out.update(controller="passive", engine=r.engine, speed_m_s=r.speed)
         return out
-    if r.controller == "switching":
+    if r.controller in ("switching", "guarded"):
         s = r.settings
         out.update(storage_report(r.storage[0], r.storage[1], r.blend, s.E_th))
-        out.update({"controller": "switching", "scenario": "A", "actuator_model": r.actuator, "engine": "diffrax",
+        if r.controller == "guarded":
+            g = np.asarray(r.sim["guard_level"])
+            out["guard"] = {"margin_J": float(s.guard_margin_J), "width_J": float(s.guard_width_J),
+                            "ceiling_J": float(s.E_th + s.guard_margin_J), "time_share_active": float(np.mean(g > 0.5)),
+                            "max_rise_above_E_th_J": float(np.max(r.storage[1]) - s.E_th)}
+        out.update({"controller": r.controller, "scenario": "A'" if r.controller == "guarded" else "A", "actuator_model": r.actuator, "engine": "diffrax",
                     "substeps": r.substeps, "speed_m_s": r.speed,
                     "settings": {k: float(getattr(s, k)) for k in SwitchingSettings.__dataclass_fields__},
                     "rho_o": list(r.weights.to_dict().values()), "rho_p": list(r.weights_frugal.to_dict().values())})

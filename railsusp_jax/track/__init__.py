@@ -2,13 +2,13 @@
 seeded synthesis and the bundled synthetic stand-in tracks."""
 
 from . import _psd as spectra
-from ._bundled import BUNDLED, available_tracks, bundled_track, extra_track_dirs, resolve_track
+from ._bundled import BUNDLED, EXTRA_BUNDLED, available_tracks, bundled_track, extra_track_dirs, resolve_track
 from ._psd import PSD_NAMES, fra, german, get_psd
 from ._synthesis import TILT_REFERENCE_M, spectral_shape, synthesis_kwargs_from_provenance, synthesize_track
 from ._track import HEADER, Track, TrackError, load_track, make_track, pad_to_common, pad_track, write_track
 
 __all__ = [
-    "spectra", "BUNDLED", "available_tracks", "bundled_track", "extra_track_dirs", "resolve_track",
+    "spectra", "BUNDLED", "EXTRA_BUNDLED", "available_tracks", "bundled_track", "extra_track_dirs", "resolve_track",
     "PSD_NAMES", "fra", "german", "get_psd", "synthesize_track", "TILT_REFERENCE_M", "spectral_shape",
     "synthesis_kwargs_from_provenance",
     "HEADER", "Track", "TrackError", "load_track", "make_track", "pad_to_common", "pad_track", "write_track",

@@ -17,7 +17,9 @@ from pathlib import Path
 
 from ._track import Track, TrackError, load_track
 
-BUNDLED = ("section1", "section2", "section3")
+BUNDLED = ("section1", "section2", "section3")  #: the paper's three sections (calibrated stand-ins)
+#: other bundled tracks: "stress", twice section 3's RMS (section 3's spectral family, another seed)
+EXTRA_BUNDLED = ("stress",)
 _PACKAGE = "railsusp_jax._data.tracks"
 
 
@@ -34,16 +36,16 @@ def _bundled_file(name: str):
 def available_tracks() -> list[str]:
     """Names that :func:`bundled_track` resolves: the bundled ones and those of $RAILSUSP_TRACK_DIR."""
     extra = sorted({f.stem for d in extra_track_dirs() if d.is_dir() for f in d.glob("*.csv")})
-    return list(BUNDLED) + [n for n in extra if n not in BUNDLED]
+    return list(BUNDLED + EXTRA_BUNDLED) + [n for n in extra if n not in BUNDLED + EXTRA_BUNDLED]
 
 
 def bundled_track(name: str) -> Track:
-    """A track by name: a bundled stand-in (section1..3) or NAME.csv from $RAILSUSP_TRACK_DIR."""
+    """A track by name: a bundled stand-in (section1..3, stress) or NAME.csv from $RAILSUSP_TRACK_DIR."""
     for d in extra_track_dirs():
         f = d / f"{name}.csv"
         if f.is_file():
             return load_track(f, name=name)
-    if name not in BUNDLED:
+    if name not in BUNDLED + EXTRA_BUNDLED:
         raise TrackError(f"unknown track {name!r}; available by name: {', '.join(available_tracks())} "
                          "(or give a CSV path)")
     with importlib.resources.as_file(_bundled_file(name)) as f:

@@ -77,8 +77,9 @@ def test_gauge_scale_invariance(params, section1):
 
 @pytest.fixture(scope="module")
 def short_problem(params, section1):
-    """First 100 m of section1: the vmapped augmented Lagrangian is slow on 2 CPU cores (~45 s a point)."""
-    t = make_track(section1.distance[:401], section1.lateral[:401], name="section1-100m")
+    """First 200 m of section1: the vmapped augmented Lagrangian is slow on 2 CPU cores. (On the first 100 m of
+    the calibrated section1, half of them its fade-in, W <= 0 cannot be met within the weight bounds.)"""
+    t = make_track(section1.distance[:801], section1.lateral[:801], name="section1-200m")
     return CoDesignProblem((t,), params, DesignSpace.create(("rho13", "rho2", "rho4")))
 
 

@@ -2,6 +2,8 @@
 
 import json
 
+import numpy as np
+
 import pytest
 
 import railsusp_jax as rs
@@ -44,8 +46,12 @@ def test_scenario_A_keeps_store_B_drains_ride_between(params, name, capsys):
         assert A["max_storage_J"] < B["max_storage_J"]
     for k in RIDE:
         assert B["ride"][k] <= A["ride"][k] * (1 + 1e-3) and A["ride"][k] < C["ride"][k], k
-    # no chattering: the hysteresis band bounds the switch rate
-    assert A["switches_per_minute"] <= 30.0
+    # no chattering: between two switches the store travels the hysteresis band, so the count is bounded
+    # by 1 + max|dW/dt| T / band; and a full K_o -> K_p -> K_o cycle takes two ramps (2 x 0.5 s)
+    t_s, W = np.asarray(A["storage_t_s"]), np.asarray(A["storage_J"])
+    bound = 1 + np.max(np.abs(np.diff(W) / np.diff(t_s))) * (t_s[-1] - t_s[0]) / A["settings"]["hysteresis_J"]
+    assert A["switches"] <= bound
+    assert A["switches_per_minute"] <= 60.0 / (2 * A["settings"]["ramp_time_s"])
 
 
 def test_unstable_loop_is_reported(params, section1):
@@ -73,3 +79,26 @@ def test_typed_case_result(params, short_track):
     assert d["scenario"] == "B" and d["storage_J"][0] == pytest.approx(-50.0)
     with pytest.raises(ValueError, match="unknown controller"):
         run_case(short_track, params, controller="hinf")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["section1", "section2", "section3", "stress"])
+def test_guarded_law_holds_the_store_on_every_track(params, name, capsys):
+    """Issue #16: `simulate --controller guarded --actuator electromechanical --mu 0.15 --json` carries storage_J
+    and ride; the store never rises more than 5 J above E_th (where the paper's law, scenario A, is reported
+    beside it), and the guarded ride lies between B (K_o only) and C (passive) on every index."""
+    rc = main(["simulate", "--track", name, "--controller", "guarded", "--actuator", "electromechanical",
+               "--mu", "0.15", "--json"])
+    G = json.loads(capsys.readouterr().out)
+    assert rc == 0 and G["controller"] == "guarded" and G["scenario"] == "A'"
+    assert set(G["ride"]) >= set(RIDE) and len(G["storage_J"]) > 100
+    E_th = -50.0
+    assert max(G["storage_J"]) <= E_th + 5.0
+    assert G["guard"]["max_rise_above_E_th_J"] <= 5.0
+    t = rs.bundled_track(name)
+    A = case_json(run_case(t, params, controller="switching", actuator="electromechanical", mu=0.15))
+    print(name, "paper's law: max rise", A["max_storage_J"] - E_th, "guarded:", max(G["storage_J"]) - E_th)
+    B = case_json(run_case(t, params, controller="lqr", actuator="electromechanical", mu=0.15))
+    C = case_json(run_case(t, params, controller="passive"))
+    for k in RIDE:
+        assert B["ride"][k] <= G["ride"][k] <= C["ride"][k], k

@@ -22,7 +22,9 @@ for c, a in (("passive", "ideal"), ("lqr", "ideal"), ("lqr", "electromechanical"
     d = case_json(r)
     json.dumps(d, allow_nan=False)
     out[f"{c}-{a}"] = {"engine": r.engine, "yca": d["ride"]["yca"]}
-out["peak_rss_GB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
+# VmHWM: this process image's peak RSS (ru_maxrss can carry the forking parent's peak across exec)
+hwm = [l for l in open("/proc/self/status") if l.startswith("VmHWM")]
+out["peak_rss_GB"] = (int(hwm[0].split()[1]) if hwm else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss) / 1e6
 # the first 50 km of the same track: chunked summary vs the unchunked run
 from railsusp_jax.control import build_system
 from railsusp_jax.metrics import long_run_summary, ride

@@ -4,7 +4,7 @@ its header, and the legacy (uncalibrated) generator is still available."""
 import numpy as np
 import pytest
 
-from railsusp_jax.track import BUNDLED, bundled_track, synthesis_kwargs_from_provenance, synthesize_track, write_track
+from railsusp_jax.track import BUNDLED, EXTRA_BUNDLED, bundled_track, synthesis_kwargs_from_provenance, synthesize_track, write_track
 from tracks.make_bundled import data_lines, regenerate
 
 from pathlib import Path
@@ -12,13 +12,13 @@ from pathlib import Path
 TRACKS = Path(__file__).resolve().parents[2] / "tracks"
 
 
-@pytest.mark.parametrize("name", BUNDLED)
+@pytest.mark.parametrize("name", BUNDLED + EXTRA_BUNDLED)
 def test_bundled_track_regenerates_bit_for_bit(name, tmp_path):
     f = TRACKS / f"{name}.csv"
     written = write_track(tmp_path / f.name, regenerate(f))
     assert data_lines(written) == data_lines(f)
     prov = dict(bundled_track(name).provenance)
-    assert prov["synthetic"].startswith("yes") and "calibration" in prov
+    assert prov["synthetic"].startswith("yes") and ("calibration" in prov or "stress" in prov)
 
 
 def test_provenance_round_trip_and_a_changed_seed_differs():
