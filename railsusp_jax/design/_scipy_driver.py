@@ -269,6 +269,19 @@ def solve(problem: CoDesignProblem, eta=None, mu=None, budget=None, x0=None, met
         cons = [{"type": "ineq", "fun": lambda x: -ev.scaled_value(x)[1:], "jac": lambda x: -ev.scaled_jacobian(x)[1:]}]
         res = scipy.optimize.minimize(fun, x0, jac=jac, method="SLSQP", bounds=list(zip(lo, hi)),
                                       constraints=cons, callback=cb, options={"ftol": tol, "maxiter": maxiter})
+        # SLSQP's line search can stall next to the optimum ("Positive directional derivative", mode 8) with
+        # the constraints met to only ~1e-5: restart from where it stopped (a fresh quasi-Newton model),
+        # at most twice; a restart that does not improve feasibility is discarded
+        for _ in range(2):
+            v0 = ev.scaled_value(np.asarray(res.x))[1:]
+            if res.status != 8 or np.max(v0, initial=0.0) <= 1e-6:
+                break
+            again = scipy.optimize.minimize(fun, np.asarray(res.x), jac=jac, method="SLSQP", bounds=list(zip(lo, hi)),
+                                            constraints=cons, callback=cb, options={"ftol": tol, "maxiter": maxiter})
+            if np.max(ev.scaled_value(np.asarray(again.x))[1:], initial=0.0) > np.max(v0, initial=0.0):
+                break
+            again.nit = int(res.nit) + int(again.nit)
+            res = again
         solver_lam = ev.scale * np.asarray(getattr(res, "multipliers", np.full(len(ev.value(res.x)) - 1, np.nan)),
                                            dtype=float)
     elif method == "trust-constr":
