@@ -129,3 +129,13 @@ def test_electromechanical_design_self_powered_on_three_tracks(params, three_sho
         pas = float(passive_study(params, t)["yca"]) * 1e3
         assert d["ride"]["yca"] < 0.8 * pas  # a real improvement over passive on every track
     assert rep["min_damping_ratio"] >= 0.003 - 1e-8 and rep["spectral_abscissa"] < -0.02
+
+
+@pytest.mark.slow
+def test_stalled_line_search_is_restarted(params):
+    """On the calibrated section2, SLSQP's line search stalls (mode 8) with W <= 0 met only to ~4e-5 J; the
+    driver restarts from there instead of failing (this ended `railsusp reproduce` before the restart)."""
+    space = DesignSpace.create(("rho1", "rho2", "rho3", "rho4"))
+    r = optimize(CoDesignProblem((rs.bundled_track("section2"),), params, space), eta=0.35, mu=0.0)
+    assert r.max_violation <= 1e-6 and r.kkt_residual < 1e-4
+    assert "W[section2]" in r.active
