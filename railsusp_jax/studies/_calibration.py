@@ -29,7 +29,7 @@ import numpy as np
 from ..control import K_O_RHO
 from ..metrics import eta_at_zero_W
 from ..model import VehicleParams
-from ..track import Track, make_track, synthesize_track
+from ..track import Track, bundled_track, make_track, synthesis_kwargs_from_provenance, synthesize_track
 from ..track._synthesis import base_amplitudes, gaussian_coefficients, shape_realisation, spectral_shape
 from ._batch import _study, lqr_study, passive_study
 
@@ -248,8 +248,6 @@ STRESS = {"base": "section3", "rms_factor": 2.0, "seed": 101}
 def stress_track(section3: Track | None = None) -> Track:
     """Twice section 3's RMS in section 3's fitted spectral family (a fresh seed): the track on which
     the energy guard is stressed (bundled as ``stress``)."""
-    from ..track import bundled_track, synthesis_kwargs_from_provenance
-
     base = bundled_track(STRESS["base"]) if section3 is None else section3
     kw = synthesis_kwargs_from_provenance(base.provenance)
     kw.update(rms_mm=STRESS["rms_factor"] * kw["rms_mm"], seed=STRESS["seed"])
