@@ -16,8 +16,9 @@ import jax.numpy as jnp
 import numpy as np
 
 import railsusp_jax as rs
-from railsusp_jax.design import (CoDesignProblem, DesignSpace, OptimizationError, design_map, pareto_front,
-                                 problem_solver, solve)
+from railsusp_jax.control import K_O_RHO, SwitchingSettings
+from railsusp_jax.design import (CoDesignProblem, DesignSpace, OptimizationError, design_map, optimize_guarded,
+                                 pareto_front, problem_solver, solve)
 from railsusp_jax.studies import md_table, passive_study, run_codesign, save_figure, save_json, write_csv
 from railsusp_jax.track import BUNDLED
 
@@ -170,6 +171,29 @@ def run(out_dir, quick=False, progress=print):
         md.append(f"\n**Electromechanical actuator, mu = 15 %**: the optimiser ended infeasible: {e}")
         data["electromechanical"] = {"error": str(e)}
         em = None
+
+    # 4b: K_o's weights designed for the guarded law (scenario A'), ideal actuator, mu 15 %
+    g_len = 200.0 if quick else 500.0
+    g_track = tracks["section1"].crop(0.0, g_len)
+    g_set = SwitchingSettings(mu=0.15)
+    progress(f"guarded law: K_o's weights on the first {g_len:g} m of section1 (ideal actuator, mu 15 %)")
+    g = optimize_guarded(p, g_track, g_set, maxiter=4 if quick else 8, progress=progress)
+    data["guarded_design"] = {"design": g.design, "objective": g.objective, "final_storage_J": g.final_storage_J,
+                              "max_rise_J": g.max_rise_J, "paper_K_o": g.start, "iterations": g.iterations,
+                              "message": g.message, "seconds": g.seconds}
+    md.append(f"\n**K_o's weights for the guarded law** (scenario A', ideal actuator eta 35 %, mu 15 %, first "
+              f"{g_len:g} m of section1, E_ini = E_th = -50 J, ceiling E_th + {g_set.guard_margin_J:g} J): minimise "
+              "the guarded y_ca over rho1 = rho3 and rho4 subject to a final storage <= E_ini, exact Jacobians "
+              "through the diffrax loop (`railsusp_jax.design.optimize_guarded`).\n")
+    md.append(md_table(["design", "rho1 = rho3", "rho4", "guarded y_ca (mm/s^2)", "final storage (J)",
+                        "max rise above E_th (J)"],
+                       [["paper K_o", K_O_RHO[0], K_O_RHO[3], g.start["objective"], g.start["final_storage_J"],
+                         g.start["max_rise_J"]],
+                        ["optimised under the guard", g.design["rho1"], g.design["rho4"], g.objective,
+                         g.final_storage_J, g.max_rise_J]]))
+    md.append(f"\nSLSQP: {g.iterations} iterations, {g.seconds:.0f} s ({g.message}). With the guard holding the "
+              "store, the energy no longer limits the gain the way W <= 0 does in the LQR co-design: the "
+              "optimiser raises K_o's force authority (lower rho4) and lets the guard ration the energy.")
 
     # 5: design map on the first 400 m of section1 (one compiled solve over the grid)
     s1 = tracks["section1"]

@@ -139,3 +139,21 @@ def test_stalled_line_search_is_restarted(params):
     r = optimize(CoDesignProblem((rs.bundled_track("section2"),), params, space), eta=0.35, mu=0.0)
     assert r.max_violation <= 1e-6 and r.kkt_residual < 1e-4
     assert "W[section2]" in r.active
+
+
+@pytest.mark.slow
+def test_guarded_design_improves_the_guarded_ride(params, short_track):
+    """K_o's weights under the guard (ideal actuator, mu 15 %), on 200 m started 1 J below the ceiling so that the
+    guard acts: the optimum rides better than the paper's K_o under the same guard, with the final storage
+    constraint met (the Jacobian is FD-checked in tests/control/test_switching.py)."""
+    from railsusp_jax.control import SwitchingSettings
+    from railsusp_jax.design import guarded_run, optimize_guarded
+
+    s = SwitchingSettings(E_ini=-49.0, E_th=-50.0, mu=0.15)
+    short_track = short_track.crop(0.0, 200.0)
+    r = optimize_guarded(params, short_track, s, budget_J=0.0, maxiter=6)
+    assert r.final_storage_J <= s.E_ini + 1e-4
+    assert r.objective < r.start["objective"] - 1e-3
+    assert r.max_rise_J <= s.guard_margin_J + 0.5
+    v = np.asarray(guarded_run(params, short_track, s)(jnp.log(jnp.array([r.design["rho1"], r.design["rho4"]]))))
+    assert v[0] == pytest.approx(r.objective, rel=1e-12)
