@@ -162,7 +162,7 @@ def plot_convergence(res: dict, path) -> None:
     ax[0].axhline(res["paper_design"]["objective"], color="k", ls="--", label=paper_label)
     ax[0].set_xlabel("iteration")
     ax[0].set_ylabel(f"objective ({res['objective_definition'].split(' (')[0]}) [mm/s$^2$]")
-    ax[0].legend(fontsize=8, loc="lower right")
+    ax[0].legend(fontsize=8, loc="center right")
     ax[1].semilogy(it, [max(e["max_violation"], 1e-16) for e in h], "o-")
     ax[1].set_xlabel("iteration")
     ax[1].set_ylabel("max constraint violation (normalised)")
