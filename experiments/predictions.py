@@ -5,14 +5,12 @@ import math
 
 from railsusp_jax.studies import TABLE2_W, md_table, paper_implied_works, save_json, write_csv
 
+from .fig7 import PAPER_ETA as FIG7_ETA  # Fig 7's equivalent eta per track
+from .section6 import MU as MU6  # the storage loss of Section VI
+
 NAME = "predictions"
 TITLE = "Predictions - Tables III-IV, Figs 3, 7, 8 on the calibrated stand-ins (nothing fitted to them)"
 NEEDS = ("table1", "fig3", "fig7", "section6")
-
-#: the paper's own numbers that bear on the differences
-TABLE1_PASSIVE = {"yca": 64.0, "psic": 8.6, "thetac": 12.2}  # section 1
-FIG7_ETA = {"section1": 0.28, "section2": 0.315, "section3": 0.33}
-MU6 = 0.15
 
 
 def _implied_B_drain(name):

@@ -73,21 +73,25 @@ def run(out_dir, quick=False, progress=print):
         WA = np.asarray(A["storage_J"])
         tt = np.asarray(A.t)
         st = switch_times(tt, np.asarray(A["lambda_s"]))
+        def improvement(r, rC=rC):
+            return {k: 100 * (1 - float(r[k] / rC[k])) for k in KEYS}  # % below the passive vehicle
+
         d = {s: {k: float(r[k]) * 1e3 for k in KEYS} for s, r in (("A", rA), ("B", rB), ("C", rC), ("A'", rG))}
         WG = np.asarray(Ag["storage_J"])
         d["guarded"] = {"final_storage_J": float(WG[-1]), "max_rise_J": float(WG.max()) - settings.E_th,
                         "active_share": float(np.mean(np.asarray(Ag["guard_level"]) > 0.5)),
-                        "improvement_percent": {k: 100 * (1 - float(rG[k] / rC[k])) for k in KEYS},
+                        "improvement_percent": improvement(rG),
                         "ride_between_B_and_C": all(float(rB[k]) <= float(rG[k]) <= float(rC[k]) for k in KEYS)}
-        guard_rows.append([name, 100 * (1 - float(rA["yca"] / rC["yca"])), 100 * (1 - float(rG["yca"] / rC["yca"])),
-                           float(WA.max()) - settings.E_th, d["guarded"]["max_rise_J"], float(WA[-1]), float(WG[-1]),
-                           100 * d["guarded"]["active_share"], "yes" if d["guarded"]["ride_between_B_and_C"] else "NO"])
         d.update({"final_storage_A_J": float(WA[-1]), "final_storage_B_J": float(WB[-1]),
                   "max_storage_A_J": float(WA.max()), "max_storage_B_J": float(WB.max()),
                   "switches_A": len(st), "switches_per_minute_A": len(st) / (tt[-1] / 60.0),
                   "frugal_share_A": float(np.mean(np.asarray(A["lambda_s"]) > 0.5)),
-                  "frugal_only_improvement_percent": {k: 100 * (1 - float(kp[k] / rC[k])) for k in KEYS},
-                  "improvement_A_percent": {k: 100 * (1 - float(rA[k] / rC[k])) for k in KEYS}})
+                  "frugal_only_improvement_percent": improvement(kp),
+                  "improvement_A_percent": improvement(rA)})
+        g = d["guarded"]
+        guard_rows.append([name, d["improvement_A_percent"]["yca"], g["improvement_percent"]["yca"],
+                           d["max_storage_A_J"] - settings.E_th, g["max_rise_J"], d["final_storage_A_J"],
+                           g["final_storage_J"], 100 * g["active_share"], "yes" if g["ride_between_B_and_C"] else "NO"])
         data[name] = d
         imp = d["improvement_A_percent"]
         pp = PAPER_T4.get(name, ("-",) * 7)
@@ -164,8 +168,11 @@ def run(out_dir, quick=False, progress=print):
             "of the run scenario A spends on K_p, and what K_p alone improves (the paper's A improvements are "
             "close to the latter).\n\n"
             + "\n\n**Guarded law (scenario A')** beside the paper's (A): eq (18) plus the energy guard "
-            f"(ceiling E_th + {settings.guard_margin_J:g} J; the converter voltage is steered onto v_a i_a <= 0, see "
-            "docs/conventions.md), on the three sections and on the stress track (twice section 3's RMS):\n\n"
+            f"(ceiling E_th + {settings.guard_margin_J:g} J; "
+            + ("the converter voltage is steered onto v_a i_a <= 0" if em else "the force is steered onto f zdot <= 0")
+            + ", see docs/conventions.md), " + ("on section1 (quick mode)" if quick else
+                                         "on the three sections and on the stress track (twice section 3's RMS)")
+            + ":\n\n"
             + md_table(["track", "A: y_ca improvement %", "A': y_ca improvement %", "A: max rise above E_th (J)",
                         "A': max rise (J)", "A: final storage (J)", "A': final storage (J)", "A': guard active (% of run)",
                         "A' ride between B and C on every index"], guard_rows)

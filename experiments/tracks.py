@@ -4,19 +4,13 @@ each track and its PSD against the ERRI B176 spectrum, and the earlier uncalibra
 import numpy as np
 
 import railsusp_jax as rs
+from railsusp_jax.metrics import track_spatial_psd
 from railsusp_jax.studies import (PAPER_TARGETS, legacy_stand_in, md_table, save_figure, save_json, stand_in_responses,
                                   write_csv)
 from railsusp_jax.track import BUNDLED, german, spectral_shape, synthesis_kwargs_from_provenance
 
 NAME = "tracks"
 TITLE = "Stand-in tracks - calibration to Tables I-II, irregularity and PSD against ERRI B176"
-
-def _psd(y, spacing):
-    """One-sided PSD in m^2/(rad/m) against Omega (rad/m) (Welch, 512 m Hann segments)."""
-    from scipy.signal import welch
-
-    f, S = welch(y, fs=1.0 / spacing, nperseg=min(len(y), int(512 / spacing)))
-    return 2 * np.pi * f[1:], S[1:] / (2 * np.pi)
 
 
 def _expected_psd(kw, om):
@@ -62,7 +56,8 @@ def run(out_dir, quick=False, progress=print):
         ax.set_ylabel("lateral irregularity (mm)")
         ax.set_title(f"{name}: RMS {r['rms_mm']:.2f} mm, max {r['max_mm']:.1f} mm (paper {tg.max_mm:g})", fontsize=9)
         ax.grid(alpha=0.3)
-        om, S = _psd(y, t.spacing)
+        om, S = track_spatial_psd(t, nperseg=int(512 / t.spacing))  # 512 m Hann segments
+        om, S = om[1:], S[1:]
         ax = axes[1, k]
         ax.loglog(om, S, color="C0", lw=0.8, label="stand-in (Welch estimate)")
         ax.loglog(om, german(om, "low"), "k--", lw=1, label="ERRI B176 German low")

@@ -99,8 +99,7 @@ class SwitchingSystem(eqx.Module):
     offsets: jnp.ndarray
     base_outputs: tuple = eqx.field(static=True)
     electrical: bool = eqx.field(static=True, default=False)
-    #: guarded law: bound of the regenerative force interval, f in [0, -c_guard zdot] (N s/m)
-    #: ideal actuator: f in [min(0, -c zdot), max(0, -c zdot)] (1e9 N s/m: the half-line f zdot <= 0);
+    #: guarded law, ideal actuator: f in [min(0, -c zdot), max(0, -c zdot)] (1e9 N s/m: the half-line f zdot <= 0);
     #: electromechanical: v_a in [min(0, -c i_a), max(0, -c i_a)] with c = r_arm: between the short
     #: circuit (damping c_eq) and a load of r_arm (damping c_eq / 2), so v_a i_a <= 0
     c_guard: jnp.ndarray | float = 1e9
@@ -138,37 +137,42 @@ class SwitchingSystem(eqx.Module):
         lo, hi = -sp(c * q), sp(-c * q)
         return x - sp(x - hi) + sp(lo - x)
 
-    def demand(self, X, lam, W=None, w=None):
-        """Eq (18) force demand; ideal actuator with the guard: blended towards f zdot <= 0."""
+    def demand(self, X, lam, W=None, y0=None):
+        """Eq (18) force demand; ideal actuator with the guard: blended towards f zdot <= 0
+        (``y0`` = C X + D w, the outputs without the demand, gives zdot)."""
         K = (1.0 - lam) * self.K_o + lam * self.K_frugal
         u = -K @ X[:NX]
         if not self.guarded or self.electrical:
             return u
-        y0 = self.C @ X + self.D @ w
         o = self.base_outputs
         zd = jnp.stack([y0[o.index("zdot1")], y0[o.index("zdot2")]])
         return u + self.guard_level(W) * (self._clamp(u, self.c_guard, zd, self.settings.guard_smooth_N) - u)
 
-    def voltage_correction(self, X, u, w, W):
-        """Electromechanical guard: (v_a, i_a, correction dv of v_a, guard level). The converter's
-        voltage is blended towards the set v_a i_a <= 0 (no electrical energy drawn from the store)."""
-        y = self.C @ X + self.Du @ u + self.D @ w
+    def _loop(self, X, W, lam, w):
+        """(demand u, outputs y, converter-voltage correction dv, guard level g) at one instant. With the
+        electromechanical guard the converter's voltage v_a is blended towards the set v_a i_a <= 0 (no
+        electrical energy drawn from the store); y carries the corrected voltage."""
+        y0 = self.C @ X + self.D @ w
+        u = self.demand(X, lam, W, y0)
+        y = y0 + self.Du @ u
+        if not (self.guarded and self.electrical):
+            return u, y, None, None
         o = self.base_outputs
-        v = jnp.stack([y[o.index("v_a1")], y[o.index("v_a2")]])
-        i = jnp.stack([y[o.index("i_a1")], y[o.index("i_a2")]])
-        if not self.guarded:
-            return v, i, jnp.zeros(2), 0.0
+        iv = jnp.asarray([o.index("v_a1"), o.index("v_a2")])
+        v, i = y[iv], y[jnp.asarray([o.index("i_a1"), o.index("i_a2")])]
         g = self.guard_level(W)
-        return v, i, g * (self._clamp(v, self.c_guard, i, self.settings.guard_smooth_V) - v), g
+        dv = g * (self._clamp(v, self.c_guard, i, self.settings.guard_smooth_V) - v)
+        return u, y.at[iv].add(dv), dv, g
 
-    def power(self, X, u, w, W=None):
+    def power(self, y):
+        """Power drawn from the store (W) from the outputs ``y`` of :meth:`_loop`."""
         s = self.settings
-        if self.electrical:
-            v, i, dv, _ = self.voltage_correction(X, u, w, W)
-            pos, neg = electrical_power_parts((v + dv) * i, s.mu, s.power_smooth_W)
-            return jnp.sum(pos + neg)
-        y = self.C @ X + self.Du @ u + self.D @ w
         o = self.base_outputs
+        if self.electrical:
+            v = jnp.stack([y[o.index("v_a1")], y[o.index("v_a2")]])
+            i = jnp.stack([y[o.index("i_a1")], y[o.index("i_a2")]])
+            pos, neg = electrical_power_parts(v * i, s.mu, s.power_smooth_W)
+            return jnp.sum(pos + neg)
         U = jnp.stack([y[o.index("U1")], y[o.index("U2")]])
         zd = jnp.stack([y[o.index("zdot1")], y[o.index("zdot2")]])
         pos, neg = eq14_power_parts(U * zd, s.eta, s.mu, s.power_smooth_W)
@@ -178,14 +182,13 @@ class SwitchingSystem(eqx.Module):
         s = self.settings
         n = self.n_plant
         X, W, h, lam = Z[:n], Z[n], Z[n + 1], Z[n + 2]
-        u = self.demand(X, lam, W, w)
+        u, y, dv, g = self._loop(X, W, lam, w)
         dX = self.A @ X + self.Bu @ u + self.E @ w
-        if self.guarded and self.electrical:
+        if dv is not None:
             # the corrected voltage drives the winding; the PI integrators hold while the guard acts
-            _, _, dv, g = self.voltage_correction(X, u, w, W)
             dX = dX.at[jnp.asarray(self.current_rows)].add(dv / self.inductance)
             dX = dX.at[jnp.asarray(self.integrator_rows)].multiply(1.0 - g)
-        dW = self.power(X, u, w, W)
+        dW = self.power(y)
         on = jax.nn.sigmoid((W - s.E_th) / s.relay_width_J)
         off = jax.nn.sigmoid((s.E_th - s.hysteresis_J - W) / s.relay_width_J)
         dh = (on * (1 - h) - off * h) / s.relay_time_s
@@ -196,13 +199,7 @@ class SwitchingSystem(eqx.Module):
         n = self.n_plant
 
         def one(Z, w):
-            X, lam = Z[:n], Z[n + 2]
-            u = self.demand(X, lam, Z[n], w)
-            y = self.C @ X + self.Du @ u + self.D @ w
-            if self.guarded and self.electrical:
-                _, _, dv, _ = self.voltage_correction(X, u, w, Z[n])
-                o = self.base_outputs
-                y = y.at[jnp.asarray([o.index("v_a1"), o.index("v_a2")])].add(dv)
+            _, y, _, _ = self._loop(Z[:n], Z[n], Z[n + 2], w)
             extra = [self.guard_level(Z[n])[None]] if self.guarded else []
             return jnp.concatenate([y, Z[n:n + 3]] + extra)
 

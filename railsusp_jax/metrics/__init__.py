@@ -11,7 +11,7 @@ from ._energy import (EnergyFlows, Works, actuator_signals, cumulative_trapezoid
                       energy_grid, energy_history, eq14_from_works, eq17_energy, equivalent_eta, eta_at_zero_W,
                       mechanical_works, trapezoid, works_of_power)
 from ._frequency import (expected_energy_rate, frequency_response, omega_grid, output_psd, spectral_ride,
-                         track_psd_time, track_psd_time_from_track)
+                         track_psd_time, track_psd_time_from_track, track_spatial_psd)
 from ._long import LONG_CHUNK, LONG_SAMPLES, LongRunSummary, long_run_summary
 from ._modes import critical_speed, eigen, max_real_part, modal_table, modes_report
 from ._ride import (RIDE_KEYS, RIDE_UNITS, Deflections, RideIndices, absmax, deflections, ks_max, ride, ride_indices,
@@ -28,7 +28,7 @@ __all__ = [
     "energy_grid", "energy_history", "eq14_from_works", "eq17_energy", "equivalent_eta", "eta_at_zero_W",
     "mechanical_works", "trapezoid", "works_of_power",
     "expected_energy_rate", "frequency_response", "omega_grid", "output_psd", "spectral_ride", "track_psd_time",
-    "track_psd_time_from_track",
+    "track_psd_time_from_track", "track_spatial_psd",
     "LONG_CHUNK", "LONG_SAMPLES", "LongRunSummary", "long_run_summary", "critical_speed", "eigen", "max_real_part", "modal_table", "modes_report",
     "RIDE_KEYS", "RIDE_UNITS", "Deflections", "RideIndices", "absmax", "deflections", "ks_max", "ride", "ride_indices",
     "ride_report", "rms", "stability_measures", "storage_report", "switch_times",

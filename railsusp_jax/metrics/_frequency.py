@@ -101,13 +101,18 @@ def output_psd(system, St, omega, name):
     return omega / (2 * np.pi), jnp.abs(H[:, k]) ** 2 * St * 2 * np.pi
 
 
-def track_psd_time_from_track(track, omega, V, rms_mm=None, band_m=None, nperseg: int = 4096):
-    """Welch estimate of a measured track's spatial PSD, as S(omega / V) / V (m^2/(rad/s))."""
+def track_spatial_psd(track, nperseg: int = 4096):
+    """Welch estimate of a track's one-sided spatial PSD: (Omega in rad/m, S in m^2/(rad/m))."""
     import scipy.signal
 
     y = np.asarray(track.lateral)[: track.n_samples]
     f, P = scipy.signal.welch(y, fs=1.0 / track.spacing, nperseg=min(nperseg, y.size))
-    Om, S = 2 * np.pi * f, P / (2 * np.pi)  # per rad/m
+    return 2 * np.pi * f, P / (2 * np.pi)
+
+
+def track_psd_time_from_track(track, omega, V, rms_mm=None, band_m=None, nperseg: int = 4096):
+    """Welch estimate of a measured track's spatial PSD, as S(omega / V) / V (m^2/(rad/s))."""
+    Om, S = track_spatial_psd(track, nperseg)
     St = jnp.asarray(np.interp(np.asarray(omega) / float(V), Om, S)) / V
     if rms_mm is not None:
         St = St * (rms_mm * 1e-3) ** 2 / jnp.trapezoid(St, omega)

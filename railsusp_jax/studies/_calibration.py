@@ -150,7 +150,7 @@ class Calibration:
             "calibration_target_max_mm": f"{t.max_mm:g}",
             "calibration_paper_implied_works_J": f"A+ {t.A_plus:.1f}, A- {t.A_minus:.1f} (not fitted)",
             "calibration_works_J": f"A+ {a['A_plus']:.1f}, A- {a['A_minus']:.1f}",
-            "calibration_seeds_tried": ";".join(f"{r[0]}:max {r[3]:.2f}" + ("" if r[4] < 1e-6 else ":no fit")
+            "calibration_seeds_tried": ";".join(f"{r[0]}:max {r[3]:.2f}" + ("" if r[4] < _FIT_TOL else ":no fit")
                                                 for r in self.seeds),
         })
         return make_track(np.asarray(tr.distance), np.asarray(tr.lateral), name=tr.name, provenance=prov)
@@ -175,6 +175,9 @@ def _responses_fn(p, target: StandInTarget, family: dict, rho):
 
     return responses, n
 
+
+#: a seed's fit counts as converged when the residual norm (log y_ca, eta in points) is below this
+_FIT_TOL = 1e-6
 
 #: bounds of (log highpass_m, tilt): corners 10-500 m, tilt within +-2 (a seed whose fit cannot reach the
 #: targets inside them is not used)
@@ -221,7 +224,7 @@ def calibrate_stand_in(target: StandInTarget, p: VehicleParams | None = None, se
         if progress is not None:
             progress(f"calibrate {target.name}: seed {seed}: highpass {hp:.2f} m, tilt {tilt:+.3f}, max {mx:.2f} mm "
                      f"(target {target.max_mm:g}), residual {np.linalg.norm(sol.fun):.1e}, {time.perf_counter() - t0:.0f} s")
-    ok = [r for r in rows if r[4] < 1e-6]
+    ok = [r for r in rows if r[4] < _FIT_TOL]
     if not ok:
         raise RuntimeError(f"calibration of {target.name}: no seed of {list(seeds)} fits the targets "
                            f"(smallest residual {min(r[4] for r in rows):.2e})")

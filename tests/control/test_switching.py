@@ -17,7 +17,9 @@ from railsusp_jax.simulate import DiffraxSimulator, simulate, wheelset_inputs
 
 
 def _numpy_rhs(sysm, w_samples, dt):
-    """Independent NumPy transcription of the switching loop (for solve_ivp)."""
+    """Independent NumPy transcription of the switching loop (for solve_ivp): eq (18) demand, storage,
+    relay and ramp; with ``sysm.guarded`` also the guard level and the smooth clamp of the force (ideal) or
+    of the converter voltage with integrator hold (electromechanical)."""
     A, Bu, E = (np.asarray(v) for v in (sysm.A, sysm.Bu, sysm.E))
     C, Du, D = (np.asarray(v) for v in (sysm.C, sysm.Du, sysm.D))
     Ko, Kp = np.asarray(sysm.K_o), np.asarray(sysm.K_frugal)
@@ -26,30 +28,43 @@ def _numpy_rhs(sysm, w_samples, dt):
     n = A.shape[0]
     ts = dt * np.arange(w_samples.shape[0])
     ws = np.asarray(w_samples)
-    sig = lambda x: 0.5 * (1 + np.tanh(0.5 * x))  # noqa: E731  logistic
-    pos = lambda x: s.power_smooth_W * np.logaddexp(0.0, x / s.power_smooth_W)  # noqa: E731
+    sig = lambda x: 0.5 * (1 + np.tanh(0.5 * x))  # noqa: E731
+    soft = lambda x, e: e * np.logaddexp(0.0, x / e)  # noqa: E731
+    pos = lambda x: soft(x, s.power_smooth_W)  # noqa: E731
 
-    def w_at(t):
-        return np.array([np.interp(t, ts, ws[:, j]) for j in range(4)])
+    def clamp(x, c, q, e):
+        lo, hi = -soft(c * q, e), soft(-c * q, e)
+        return x - soft(x - hi, e) + soft(lo - x, e)
 
     def parts(t, Z):
         X, W, h, lam = Z[:n], Z[n], Z[n + 1], Z[n + 2]
+        g = (sig((W - (s.E_th + s.guard_margin_J - 0.5 * s.guard_width_J)) / (s.guard_width_J / 8.0))
+             if sysm.guarded else 0.0)
+        w = np.array([np.interp(t, ts, ws[:, j]) for j in range(4)])
         u = -((1 - lam) * Ko + lam * Kp) @ X[:34]
-        w = w_at(t)
+        if not sysm.electrical:
+            y0 = C @ X + D @ w
+            zd = np.array([y0[o.index("zdot1")], y0[o.index("zdot2")]])
+            u = u + g * (clamp(u, 1e9, zd, s.guard_smooth_N) - u)
         y = C @ X + Du @ u + D @ w
+        dX = A @ X + Bu @ u + E @ w
         if sysm.electrical:
-            pw = np.array([y[o.index("v_a1")] * y[o.index("i_a1")], y[o.index("v_a2")] * y[o.index("i_a2")]])
+            iv, ii = [o.index("v_a1"), o.index("v_a2")], [o.index("i_a1"), o.index("i_a2")]
+            dv = g * (clamp(y[iv], float(sysm.c_guard), y[ii], s.guard_smooth_V) - y[iv])
+            y[iv] += dv
+            dX[[34, 40]] += dv / float(sysm.inductance)
+            dX[[39, 45]] *= 1 - g
+            pw = y[iv] * y[ii]
             P = np.sum(pos(pw) - (1 - s.mu) * pos(-pw))
         else:
             pw = np.array([y[o.index("U1")] * y[o.index("zdot1")], y[o.index("U2")] * y[o.index("zdot2")]])
             P = np.sum((1 + s.eta) * pos(pw) - (1 - s.mu) * (1 - s.eta) * pos(-pw))
-        return X, W, h, lam, u, w, y, P
+        return dX, W, h, lam, y, P, g
 
     def rhs(t, Z):
-        X, W, h, lam, u, w, y, P = parts(t, Z)
+        dX, W, h, lam, y, P, g = parts(t, Z)
         dh = (sig((W - s.E_th) / s.relay_width_J) * (1 - h) - sig((s.E_th - s.hysteresis_J - W) / s.relay_width_J) * h)
-        return np.concatenate([A @ X + Bu @ u + E @ w, [P, dh / s.relay_time_s,
-                                                        np.tanh((h - lam) / 0.05) / s.ramp_time_s]])
+        return np.concatenate([dX, [P, dh / s.relay_time_s, np.tanh((h - lam) / 0.05) / s.ramp_time_s]])
 
     return rhs, parts, ts
 
@@ -72,7 +87,7 @@ def test_agrees_with_solve_ivp(params, short_track, electromechanical):
         sol = scipy.integrate.solve_ivp(rhs, (ts[k], ts[k + 1]), Z, method="DOP853", rtol=1e-11, atol=1e-13)
         Z = sol.y[:, -1]
         Zs.append(Z)
-    ys = np.array([parts(t, Z)[6] for t, Z in zip(ts, Zs)])
+    ys = np.array([parts(t, Z)[4] for t, Z in zip(ts, Zs)])
     o = sysm.base_outputs
     r = lambda name: np.sqrt(np.mean(ys[:, o.index(name)] ** 2))  # noqa: E731
     ref = {"yc": r("yc_dd"), "yc1": r("yc1_dd"), "yc2": r("yc2_dd"), "psic": r("psic_dd"), "thetac": r("thetac_dd")}
@@ -133,58 +148,6 @@ def test_gradients_match_finite_differences(params, short_track):
 
 # ---- the guarded law (scenario A') --------------------------------------------------------------
 
-def _numpy_guarded_rhs(sysm, w_samples, dt):
-    """Independent NumPy transcription of the guarded loop: eq (18) demand, the guard level, the smooth
-    clamp of the force (ideal) or of the converter voltage with integrator hold (electromechanical)."""
-    A, Bu, E = (np.asarray(v) for v in (sysm.A, sysm.Bu, sysm.E))
-    C, Du, D = (np.asarray(v) for v in (sysm.C, sysm.Du, sysm.D))
-    Ko, Kp = np.asarray(sysm.K_o), np.asarray(sysm.K_frugal)
-    s = sysm.settings
-    o = sysm.base_outputs
-    n = A.shape[0]
-    ts = dt * np.arange(w_samples.shape[0])
-    ws = np.asarray(w_samples)
-    sig = lambda x: 0.5 * (1 + np.tanh(0.5 * x))  # noqa: E731
-    soft = lambda x, e: e * np.logaddexp(0.0, x / e)  # noqa: E731
-    pos = lambda x: soft(x, s.power_smooth_W)  # noqa: E731
-
-    def clamp(x, c, q, e):
-        lo, hi = -soft(c * q, e), soft(-c * q, e)
-        return x - soft(x - hi, e) + soft(lo - x, e)
-
-    def parts(t, Z):
-        X, W, h, lam = Z[:n], Z[n], Z[n + 1], Z[n + 2]
-        g = sig((W - (s.E_th + s.guard_margin_J - 0.5 * s.guard_width_J)) / (s.guard_width_J / 8.0))
-        w = np.array([np.interp(t, ts, ws[:, j]) for j in range(4)])
-        u = -((1 - lam) * Ko + lam * Kp) @ X[:34]
-        dX = None
-        if not sysm.electrical:
-            y0 = C @ X + D @ w
-            zd = np.array([y0[o.index("zdot1")], y0[o.index("zdot2")]])
-            u = u + g * (clamp(u, 1e9, zd, s.guard_smooth_N) - u)
-        y = C @ X + Du @ u + D @ w
-        dX = A @ X + Bu @ u + E @ w
-        if sysm.electrical:
-            iv, ii = [o.index("v_a1"), o.index("v_a2")], [o.index("i_a1"), o.index("i_a2")]
-            act = sysm  # the Table VI actuator: r_arm, l_arm as in the system
-            dv = g * (clamp(y[iv], float(act.c_guard), y[ii], s.guard_smooth_V) - y[iv])
-            y[iv] += dv
-            dX[[34, 40]] += dv / float(act.inductance)
-            dX[[39, 45]] *= 1 - g
-            pw = y[iv] * y[ii]
-            P = np.sum(pos(pw) - (1 - s.mu) * pos(-pw))
-        else:
-            pw = np.array([y[o.index("U1")] * y[o.index("zdot1")], y[o.index("U2")] * y[o.index("zdot2")]])
-            P = np.sum((1 + s.eta) * pos(pw) - (1 - s.mu) * (1 - s.eta) * pos(-pw))
-        return dX, W, h, lam, y, P, g
-
-    def rhs(t, Z):
-        dX, W, h, lam, y, P, g = parts(t, Z)
-        dh = (sig((W - s.E_th) / s.relay_width_J) * (1 - h) - sig((s.E_th - s.hysteresis_J - W) / s.relay_width_J) * h)
-        return np.concatenate([dX, [P, dh / s.relay_time_s, np.tanh((h - lam) / 0.05) / s.ramp_time_s]])
-
-    return rhs, parts, ts
-
 
 @pytest.mark.parametrize("electromechanical", [False, True])
 def test_guarded_agrees_with_solve_ivp(params, short_track, electromechanical):
@@ -198,7 +161,7 @@ def test_guarded_agrees_with_solve_ivp(params, short_track, electromechanical):
     assert sysm.c_guard == (ActuatorParams().winding_resistance if electromechanical else 1e9)
     res = jax.jit(lambda s: simulate(s, track, substeps=sub, simulator=DiffraxSimulator(rtol=1e-10, atol=1e-12)))(sysm)
     w, dt = wheelset_inputs(track, params, sub)
-    rhs, parts, ts = _numpy_guarded_rhs(sysm, w, float(dt))
+    rhs, parts, ts = _numpy_rhs(sysm, w, float(dt))
     Z = np.asarray(sysm.initial_state())
     Zs = [Z]
     for k in range(len(ts) - 1):

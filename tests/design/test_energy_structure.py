@@ -9,7 +9,6 @@
 import numpy as np
 import pytest
 
-import railsusp_jax as rs
 from railsusp_jax.control import K_O_RHO
 from railsusp_jax.design import CoDesignProblem, DesignSpace, optimize
 from railsusp_jax.metrics import eq14_from_works
