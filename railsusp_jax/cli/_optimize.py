@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import sys
 
+import numpy as np
+
 from ..design import OptimizationError
-from ..studies import default_validation, run_codesign, summary_text
+from ..studies import default_validation, run_codesign, run_design_map, summary_text
 from ..track import resolve_track
-from ._common import (actuator, emit, finite, json_parent, positive_int, track_meta, unit_interval, vehicle,
-                      vehicle_parent)
+from ._common import (actuator, emit, finite, json_parent, nonneg_int, positive, positive_int, track_meta,
+                      unit_interval, vehicle, vehicle_parent)
 
 
 def add_parser(sub):
@@ -35,7 +37,59 @@ def add_parser(sub):
     o.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.json")
     o.add_argument("--quiet", action="store_true", help="no per-iteration progress on stderr")
     o.add_argument("--force", action="store_true", help="overwrite a finished (or unfinished) run in --out")
+    m = o.add_argument_group("design map (best design over an (eta, mu) grid, by continuation on one variable)")
+    m.add_argument("--design-map", nargs="+", metavar="AXIS=LO:HI:N", default=None,
+                   help="e.g. eta=0.05:0.5:50 mu=0:0.5:50 (ideal actuator: the map is y*(r), r = (1-mu)(1-eta)/(1+eta)); "
+                        "electromechanical/eq17: mu=LO:HI:N only; writes design_map.csv/.json/.png into --out")
+    m.add_argument("--check-points", type=nonneg_int, default=0,
+                   help="solve this many random grid points again by independent optimisations and compare")
+    m.add_argument("--seed", type=nonneg_int, default=0, help="seed of the --check-points choice")
+    m.add_argument("--map-nodes", type=positive_int, default=17, help="initial continuation nodes (>= 2)")
+    m.add_argument("--map-tol", type=positive, default=2e-5,
+                   help="relative interpolation error every midpoint check must meet")
     o.set_defaults(func=run)
+
+
+def _design_map(args, p, tracks) -> int:
+    if args.resume:
+        raise ValueError("--design-map: --resume is not supported (a map takes seconds; run it again)")
+    if args.budget != 0.0:
+        raise ValueError(f"--design-map needs --budget 0 (got {args.budget:g} J): only W <= 0 reduces to A+/A- <= r")
+    if args.method != "SLSQP":
+        raise ValueError("--design-map: the continuation uses SLSQP (drop --method)")
+    if args.map_nodes < 2:
+        raise ValueError(f"--map-nodes: at least 2, got {args.map_nodes}")
+    if not args.map_tol < 1:
+        raise ValueError(f"--map-tol: a relative tolerance in (0, 1), got {args.map_tol:g}")
+
+    def progress(msg):
+        if not args.quiet:
+            print(f"  {msg}", file=sys.stderr, flush=True)
+
+    try:
+        res = run_design_map(tracks, p, actuator_model=args.actuator, eta=args.eta, mu=args.mu, vary=args.vary,
+                             bounds=args.bounds, objective=args.objective, actuator=actuator(args),
+                             axes=args.design_map, out=args.out, force=args.force, check_points=args.check_points,
+                             seed=args.seed, nodes=args.map_nodes, tol=args.map_tol, progress=progress)
+    except KeyboardInterrupt:
+        print("railsusp: design map interrupted (nothing written)", file=sys.stderr)
+        return 130
+    except (OptimizationError, RuntimeError, FloatingPointError) as exc:
+        print(f"railsusp: error: {exc}", file=sys.stderr)
+        return 3
+    obj = np.asarray([[np.nan if v is None else v for v in row] for row in res["objective"]], dtype=float)
+    lines = [f"design map ({res['actuator_model']}, {', '.join(res['tracks'])}): {obj.shape[0]} x {obj.shape[1]} "
+             f"(eta, mu) points from {res['solves']} SLSQP solves along {res['axis']} in {res['seconds']:.1f} s",
+             f"best objective {np.nanmin(obj):.4f} .. {np.nanmax(obj):.4f}; measured interpolation error <= "
+             f"{res['interpolation_error_bound']:.2e} (relative); {res['directly_solved_points']} points solved "
+             f"directly, {res['infeasible_points']} infeasible"]
+    if res["independent_checks"]:
+        lines.append(f"independent optimize at {len(res['independent_checks'])} random grid points: max relative "
+                     f"difference {res['independent_checks_max_relative_difference']:.2e}")
+    if res.get("note"):
+        lines.append(f"note: {res['note']}")
+    emit(res, args.json, "\n".join(lines) + "\n")
+    return 0
 
 
 def run(args) -> int:
@@ -51,6 +105,8 @@ def run(args) -> int:
     else:
         vnames = [n.strip() for n in args.validate.split(",") if n.strip()]
     validate = [resolve_track(n) for n in vnames]
+    if args.design_map is not None:
+        return _design_map(args, p, tracks)
 
     def progress(e):
         if not args.quiet:

@@ -220,8 +220,14 @@ def load_checkpoint(path, sig: dict) -> dict:
 
 
 def solve(problem: CoDesignProblem, eta=None, mu=None, budget=None, x0=None, method="SLSQP", maxiter=200,
-          tol=1e-10, checkpoint=None, resume=False, progress=None, strict=True) -> OptimizeResult:
+          tol=1e-10, checkpoint=None, resume=False, progress=None, strict=True,
+          kkt_stop: float | None = None) -> OptimizeResult:
     """Optimise with scipy (SLSQP or trust-constr) fed by the jitted JAX Jacobian.
+
+    ``kkt_stop``: also stop at the first iterate that is feasible (max violation <= 1e-9) with a
+    KKT residual (fitted multipliers, see :func:`kkt_residual`) at or below it - the test SLSQP
+    lacks: warm-started at or next to an optimum it can spend dozens of iterations on steps of
+    1e-9 ("Positive directional derivative"); the design maps use 1e-6.
 
     Raises :class:`OptimizationError` if the end point is infeasible, and (``strict``) if the
     solver did not report convergence unless the point is feasible with a KKT residual
@@ -260,8 +266,17 @@ def solve(problem: CoDesignProblem, eta=None, mu=None, budget=None, x0=None, met
     if not history:
         record(x0)
 
+    stopped = []
+
     def cb(intermediate_result):
-        record(np.asarray(intermediate_result.x))
+        x = np.asarray(intermediate_result.x)
+        record(x)
+        if kkt_stop is not None:
+            v, J = ev.raw(x)
+            if not ev._entry(x, False)[2] and max(0.0, v[1:].max()) <= 1e-9:
+                if fitted_multipliers(x, J, v[1:], lo, hi)[1] <= kkt_stop:
+                    stopped.append(x)
+                    raise StopIteration
 
     fun = lambda x: ev.scaled_value(x)[0]  # noqa: E731
     jac = lambda x: ev.scaled_jacobian(x)[0]  # noqa: E731
@@ -274,7 +289,7 @@ def solve(problem: CoDesignProblem, eta=None, mu=None, budget=None, x0=None, met
         # at most twice; a restart that does not improve feasibility is discarded
         for _ in range(2):
             v0 = ev.scaled_value(np.asarray(res.x))[1:]
-            if res.status != 8 or np.max(v0, initial=0.0) <= 1e-6:
+            if stopped or res.status != 8 or np.max(v0, initial=0.0) <= 1e-6:
                 break
             again = scipy.optimize.minimize(fun, np.asarray(res.x), jac=jac, method="SLSQP", bounds=list(zip(lo, hi)),
                                             constraints=cons, callback=cb, options={"ftol": tol, "maxiter": maxiter})
@@ -293,9 +308,11 @@ def solve(problem: CoDesignProblem, eta=None, mu=None, budget=None, x0=None, met
         solver_lam = ev.scale * np.abs(np.asarray(res.v[0], dtype=float))
     else:
         raise ValueError(f"unknown method {method!r}; expected 'SLSQP' or 'trust-constr' (or use auglag.solve)")
-    x = np.asarray(res.x)
+    x = np.asarray(stopped[-1] if stopped else res.x)
     v, J = ev.checked(x)
     record(x, final=True)
+    if stopped:
+        res.success, res.message = True, f"KKT residual <= {kkt_stop:g} at a feasible iterate"
     out = finish(problem, x, v, J, eta, mu, budget).replace(
         method=method, success=bool(res.success), message=str(res.message), iterations=int(res.nit),
         solver_multipliers=solver_lam, history=history, evaluations=ev.calls, rejected_trial_points=ev.rejected)

@@ -16,20 +16,23 @@ from ._report import SYNTHETIC_NOTE, md_table, save_figure, save_json, synthetic
 from ._sensitivity import OUTPUT_KEYS, PARAM_KEYS, default_theta, ride_and_energy, sensitivity
 from ._sweep import batched_runner, parse_spec, run_batch, run_sweep
 
-_CODESIGN = {"default_validation": "default_validation", "read_result": "read_result", "run_codesign": "run",
-             "summary_text": "summary_text", "write_outputs": "write_outputs"}
+_CODESIGN = {"default_validation": ("_codesign", "default_validation"), "read_result": ("_codesign", "read_result"),
+             "run_codesign": ("_codesign", "run"), "summary_text": ("_codesign", "summary_text"),
+             "write_outputs": ("_codesign", "write_outputs"), "run_design_map": ("_design_map", "run_design_map"),
+             "parse_axis": ("_design_map", "parse_axis")}
 
 
 def __getattr__(name):
     if name in _CODESIGN:
-        return getattr(_importlib.import_module("._codesign", __name__), _CODESIGN[name])
+        mod, attr = _CODESIGN[name]
+        return getattr(_importlib.import_module(f".{mod}", __name__), attr)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [
     "bundled_padded", "em_result", "em_study", "lqr_result", "lqr_study", "passive_result", "passive_studies", "passive_study",
     "summarise", "PAPER_TARGETS", "TABLE2_ETAS", "TABLE2_MU", "TABLE2_W", "Calibration", "StandInTarget",
     "calibrate_stand_in", "legacy_stand_in", "paper_eta_at_zero_W", "paper_implied_works", "stand_in_responses", "stress_track", "ACTUATORS", "CONTROLLERS", "CaseResult", "case_json", "run_case",
-    "default_validation", "read_result", "run_codesign", "summary_text", "write_outputs",
+    "default_validation", "read_result", "run_codesign", "summary_text", "write_outputs", "run_design_map", "parse_axis",
     "SYNTHETIC_NOTE", "md_table", "save_figure", "save_json", "synthetic_note", "write_csv",
     "OUTPUT_KEYS", "PARAM_KEYS", "default_theta", "ride_and_energy", "sensitivity",
     "batched_runner", "parse_spec", "run_batch", "run_sweep",

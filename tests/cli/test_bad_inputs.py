@@ -48,6 +48,15 @@ def one_line_error(err: str) -> str:
     (["sweep", "rho4=1e-11:1e-10:16", "--track", "section1", "--chunk", "0", "--json"], "--chunk"),
     (["optimize", "--tracks", "section1", "--eta", "2"], "--eta"),
     (["optimize", "--tracks", "section1", "--maxiter", "0"], "--maxiter"),
+    (["optimize", "--tracks", "section1", "--design-map", "eta=0.05:0.5"], "--design-map"),
+    (["optimize", "--tracks", "section1", "--design-map", "eta=0.05:1.2:5"], "--design-map"),
+    (["optimize", "--tracks", "section1", "--design-map", "nu=0:0.5:5"], "--design-map"),
+    (["optimize", "--tracks", "section1", "--design-map", "mu=0.5:0.1:5"], "--design-map"),
+    (["optimize", "--tracks", "section1", "--design-map", "mu=0:0.5:5", "--budget", "5"], "--budget"),
+    (["optimize", "--tracks", "section1", "--design-map", "mu=0:0.5:5", "--map-nodes", "1"], "--map-nodes"),
+    (["optimize", "--tracks", "section1", "--design-map", "mu=0:0.5:5", "--check-points", "-1"], "--check-points"),
+    (["optimize", "--tracks", "section1", "--actuator", "electromechanical", "--vary", "rho4,k_t",
+      "--design-map", "eta=0.1:0.3:3"], "eta"),
 ])
 def test_bad_values_exit_2_naming_the_input(capsys, args, needle):
     rc, out, err = run(capsys, *args)

@@ -1,0 +1,313 @@
+"""Design maps by continuation on the one variable the energy constraint depends on.
+
+Ideal actuator (eq 14): with the design's mechanical works A+, A- (J, >= 0),
+
+    W = (1 + eta) A+ - (1 - mu)(1 - eta) A-  <= 0   <=>   A+ / A- <= r(eta, mu) = (1 - mu)(1 - eta) / (1 + eta),
+
+and every other constraint is independent of (eta, mu): the best ride over the whole (eta, mu)
+plane is one function y*(r). The eq (17) model and the electromechanical loop have
+W = E+ - (1 - mu) E-, so their map is y*(s) with s = 1 - mu.
+
+:func:`continuation_map` solves the co-design problem at nodes of the path parameter (r, or
+s), ascending from the most energy-constrained end, each SLSQP solve warm-started from its
+neighbour (optionally with a secant predictor). By the envelope theorem the slope of the
+optimum follows from the energy multipliers, dy*/ds = sum_t lambda_t dc_t/ds at fixed design
+(c_t = W_t / 10 J is affine in eta and in mu, so dc_t/ds is exact from two evaluations), and
+y* between nodes is the cubic Hermite interpolant of (y*, dy*/ds). Every interval is checked
+at its midpoint by another solve (the measured interpolation error, reported) and then split
+there; an interval whose check fails the tolerance, or whose ends differ in active set (the
+kink where the energy constraint lets go, or a jump of the design
+by more than a factor e: a change of branch), is bisected until it passes or is narrower than
+``min_width``, and the grid points inside such a narrow interval are solved directly from both ends' designs.
+Designs between nodes are shape-preserving (PCHIP) interpolants of the node designs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+import scipy.interpolate
+
+from ._problem import CoDesignProblem
+from ._scipy_driver import OptimizationError, OptimizeResult, solve
+
+
+def work_ratio_bound(eta, mu):
+    """r(eta, mu) = (1 - mu)(1 - eta) / (1 + eta): W <= 0 iff A+/A- <= r (ideal actuator, eq 14)."""
+    eta, mu = np.asarray(eta, dtype=float), np.asarray(mu, dtype=float)
+    return (1.0 - mu) * (1.0 - eta) / (1.0 + eta)
+
+
+@dataclasses.dataclass(frozen=True)
+class MapNode:
+    """One solve of the continuation: path parameter ``s``, the (eta, mu) it was solved at, the
+    optimum ``objective`` (mm/s^2) and its slope dy*/ds, design and solver facts."""
+
+    s: float
+    eta: float
+    mu: float
+    objective: float
+    slope: float
+    x: np.ndarray
+    design: dict
+    energy_multiplier: float
+    active: tuple
+    at_bounds: tuple
+    iterations: int
+    kkt_residual: float
+    role: str = "node"  #: "node" (initial), "check" (interval midpoint, then a node), "direct" (a grid point)
+
+    def to_dict(self) -> dict:
+        return {"s": self.s, "eta": self.eta, "mu": self.mu, "objective": self.objective, "slope": self.slope,
+                "design": self.design, "energy_multiplier": self.energy_multiplier, "active": list(self.active),
+                "at_bounds": list(self.at_bounds), "iterations": self.iterations,
+                "kkt_residual": self.kkt_residual, "role": self.role}
+
+
+@dataclasses.dataclass(frozen=True)
+class ContinuationMap:
+    """Best ride over an (eta, mu) grid (``objective[i, j]`` at ``etas[i]``, ``mus[j]``; mm/s^2) with
+    the optimal design per point (``x`` in log coordinates, ``design`` raw), from the continuation
+    ``nodes`` along the path parameter ``axis`` ("r" for the ideal actuator, "1-mu" otherwise).
+
+    ``checks``: every midpoint check (s, interpolated, solved, relative error, max |d log x| of the
+    interpolated design); ``error_bound``: the largest relative error of an accepted check
+    (the interpolant finally used has the checked midpoints as nodes as well, so its error is
+    smaller still); ``direct``: grid points solved on their own (inside a kink); ``infeasible``:
+    grid points where no feasible design was found (objective NaN)."""
+
+    axis: str
+    etas: np.ndarray
+    mus: np.ndarray
+    s: np.ndarray
+    objective: np.ndarray
+    x: np.ndarray
+    design: dict
+    nodes: tuple
+    checks: tuple
+    error_bound: float
+    direct: np.ndarray
+    infeasible: np.ndarray
+    names: tuple
+    solves: int
+    seconds: float
+    tolerance: float
+
+    def value(self, s) -> np.ndarray:
+        """y*(s) by the Hermite interpolant of the nodes (NaN outside the node range)."""
+        return _hermite(self.nodes)(np.asarray(s, dtype=float))
+
+
+def _path(problem: CoDesignProblem):
+    """(axis name, s -> (eta, mu), ds -> (d eta/ds, d mu/ds)) of the problem's energy structure."""
+    if problem.actuator_model == "ideal":
+        return "r", (lambda s: ((1.0 - s) / (1.0 + s), 0.0)), (lambda s: (-2.0 / (1.0 + s) ** 2, 0.0))
+    eta = float(problem.eta)
+    return "1-mu", (lambda s: (eta, 1.0 - s)), (lambda s: (0.0, -1.0))
+
+
+def _grid_s(problem, etas, mus):
+    if problem.actuator_model == "ideal":
+        return work_ratio_bound(*np.meshgrid(etas, mus, indexing="ij"))
+    return np.broadcast_to(1.0 - np.asarray(mus)[None, :], (len(etas), len(mus))).copy()
+
+
+def _dc_ds(problem: CoDesignProblem, x, s, budget, path_d):
+    """d c / d s at fixed design: c is affine in eta (at fixed mu) and in mu (at fixed eta)."""
+    deta, dmu = path_d(s)
+    eta_s, mu_s = _path(problem)[1](s)
+    out = 0.0
+    if deta:
+        v1 = np.asarray(problem.compiled_vector(x, 1.0, mu_s, budget))
+        v0 = np.asarray(problem.compiled_vector(x, 0.0, mu_s, budget))
+        out = out + (v1 - v0)[1:] * deta
+    if dmu:
+        v1 = np.asarray(problem.compiled_vector(x, eta_s, 1.0, budget))
+        v0 = np.asarray(problem.compiled_vector(x, eta_s, 0.0, budget))
+        out = out + (v1 - v0)[1:] * dmu
+    return out
+
+
+def _hermite(nodes):
+    ok = [n for n in nodes if np.isfinite(n.objective)]
+    if len(ok) < 2:
+        return lambda s: np.full(np.shape(s), ok[0].objective if ok else np.nan)
+    s = np.array([n.s for n in ok])
+    return scipy.interpolate.CubicHermiteSpline(s, [n.objective for n in ok], [n.slope for n in ok],
+                                                extrapolate=False)
+
+
+def _pchip_x(nodes):
+    ok = [n for n in nodes if np.isfinite(n.objective)]
+    s = np.array([n.s for n in ok])
+    X = np.array([n.x for n in ok])
+    if len(ok) < 2:
+        return lambda q: np.broadcast_to(X[0], np.shape(q) + X.shape[1:])
+    return scipy.interpolate.PchipInterpolator(s, X, axis=0, extrapolate=False)
+
+
+def continuation_map(problem: CoDesignProblem, etas, mus, *, nodes: int = 17, tol: float = 2e-5,
+                     min_width: float | None = None, predictor: bool = True, x0=None, maxiter: int = 200,
+                     kkt_stop: float = 1e-6,
+                     progress=None) -> ContinuationMap:
+    """Best design of ``problem`` at every (eta, mu) of the grid ``etas x mus`` at W <= 0 (see the module).
+
+    ``nodes``: initial continuation nodes (uniform in the path parameter over the grid's range);
+    ``tol``: relative error a midpoint check must meet (the default sits above the roughness of
+    y*(r) itself: the sampled works max(p_k, 0) make dy*/dr jitter by ~1e-3 relative between nearby r,
+    so the interpolation error stalls near 1e-5 however fine the nodes); ``min_width``: narrowest interval that is
+    bisected further (default 1/256 of the range); ``predictor``: secant prediction of the next
+    node's design from the last two (else the last node's design); ``progress(str)`` per solve.
+    The energy budget must be 0 (the reduction to one variable needs W <= 0 exactly); an
+    electromechanical or eq17 map varies mu only (their energy does not depend on eta)."""
+    if float(problem.budget) != 0.0:
+        raise ValueError(f"--design-map: the energy budget must be 0 (got {problem.budget:g} J): only W <= 0 "
+                         "reduces to one ratio A+/A- <= r(eta, mu)")
+    etas, mus = np.atleast_1d(np.asarray(etas, dtype=float)), np.atleast_1d(np.asarray(mus, dtype=float))
+    for name, v, hi_ok in (("eta", etas, False), ("mu", mus, False)):
+        if v.size == 0 or not np.all(np.isfinite(v)) or v.min() < 0 or v.max() >= 1.0:
+            raise ValueError(f"--design-map: {name} values must lie in [0, 1), got {v.min():g}..{v.max():g}")
+    if problem.actuator_model != "ideal" and etas.size > 1:
+        raise ValueError(f"--design-map: the {problem.actuator_model} actuator's energy W = E+ - (1 - mu) E- does "
+                         "not depend on eta; give mu only")
+    if nodes < 2:
+        raise ValueError(f"--map-nodes: at least 2 continuation nodes, got {nodes}")
+    if not 0 < tol < 1:
+        raise ValueError(f"--map-tol: relative tolerance in (0, 1), got {tol:g}")
+    axis, at, path_d = _path(problem)
+    S = _grid_s(problem, etas, mus)
+    lo_s, hi_s = float(S.min()), float(S.max())
+    if not lo_s > 0:
+        raise ValueError("--design-map: a grid point with mu = 1 or r = 0 can harvest nothing (W <= 0 is then "
+                         "only met by a design that does no work); keep mu < 1")
+    width = (hi_s - lo_s) / 256.0 if min_width is None else float(min_width)
+    t0 = time.time()
+    count = [0]
+    x_start = np.asarray(problem.space.x0() if x0 is None else x0, dtype=float)
+    lo_x, hi_x = problem.space.log_bounds()
+
+    def node_at(s, starts, role):
+        """The best of the SLSQP solves at s from each start (a branch of local optima each)."""
+        eta, mu = at(s)
+        best, err = None, None
+        for x_init in starts:
+            count[0] += 1
+            try:
+                r: OptimizeResult = solve(problem, eta, mu, 0.0, x0=x_init, maxiter=maxiter, strict=False,
+                                          kkt_stop=kkt_stop)
+            except OptimizationError as e:
+                err = e
+                continue
+            if best is None or r.objective < best.objective:
+                best = r
+        if best is None:
+            if progress is not None:
+                progress(f"design map: {axis} = {s:.5f}: no feasible design ({err})")
+            return MapNode(s, eta, mu, np.nan, np.nan, np.full(problem.space.size, np.nan), {}, np.nan, (), (),
+                           0, np.nan, role)
+        r = best
+        slope = float(np.dot(r.multipliers, _dc_ds(problem, r.x, s, 0.0, path_d)))
+        w = [i for i, n in enumerate(r.constraint_names) if n.startswith("W[")]
+        nd = MapNode(float(s), float(eta), float(mu), r.objective, slope, np.asarray(r.x), r.design,
+                     float(np.sum(r.multipliers[w])), tuple(r.active), tuple(r.at_bounds), r.iterations,
+                     r.kkt_residual, role)
+        if progress is not None:
+            progress(f"design map: {role} {axis} = {s:.5f} (eta {eta:.4f}, mu {mu:.4f}): y* {r.objective:.6f}, "
+                     f"dy*/d{axis} {slope:.4g}, {r.iterations} iterations, {count[0]} solves "
+                     f"({time.time() - t0:.1f} s)")
+        return nd
+
+    def sweep(grid, role):
+        """Continuation along ``grid`` from the paper's design, each solve warm-started (secant predictor)."""
+        done: list[MapNode] = []
+        for s in grid:
+            if not done or not np.isfinite(done[-1].objective):
+                guess = x_start
+            elif predictor and len(done) >= 2 and np.isfinite(done[-2].objective):
+                a, b = done[-2], done[-1]
+                guess = np.clip(b.x + (b.x - a.x) * (s - b.s) / (b.s - a.s), lo_x, hi_x)
+            else:
+                guess = done[-1].x
+            done.append(node_at(float(s), [guess], role))
+        return done
+
+    # 1. two branches: a sweep up from the most energy-constrained end and one down from the least.
+    #    The problem has several branches of local optima (which weight ends at its bound); each sweep
+    #    follows one, y* is the lower of the two interpolants (a crossing of branches is then a kink
+    #    of y* that needs no nodes of its own)
+    grid = np.linspace(lo_s, hi_s, nodes)
+    branches = [sweep(grid, "node"), sweep(grid[::-1], "node")[::-1]]
+    initial = [list(br) for br in branches]
+
+    # 2. midpoint checks and bisection, per branch: the first everywhere except where the second is lower
+    #    (by more than the tolerance) at both ends of an interval, the second only where it is lower at an
+    #    end; a branch is not used where it is not checked
+    def lower(n, m):
+        return np.isfinite(n.objective) and not n.objective >= m.objective - tol * abs(m.objective)
+
+    checks, narrow, unused = [], [], []
+    for kb, br in enumerate(branches):
+        queue, other = [], initial[1 - kb]
+        for k in range(len(br) - 1):
+            if kb == 0:
+                use = not (lower(other[k], br[k]) and lower(other[k + 1], br[k + 1]))
+            else:
+                use = lower(br[k], other[k]) or lower(br[k + 1], other[k + 1])
+            if use:
+                queue.append((br[k], br[k + 1]))
+            else:
+                unused.append((br[k], br[k + 1], kb))
+        while queue:
+            a, b = queue.pop(0)
+            if not (np.isfinite(a.objective) and np.isfinite(b.objective)):
+                narrow.append((a, b, kb))
+                continue
+            m = 0.5 * (a.s + b.s)
+            h = _hermite([a, b])(m)
+            xi = _pchip_x([a, b])(m)
+            nd = node_at(m, [np.clip(xi, lo_x, hi_x)], "check")
+            br.append(nd)
+            if not np.isfinite(nd.objective):
+                narrow.append((a, b, kb))
+                continue
+            err = abs(float(h) - nd.objective) / max(abs(nd.objective), 1e-12)
+            change = set(a.active) != set(b.active)
+            passed = err <= tol and not change
+            checks.append({"s": m, "branch": kb, "interpolated": float(h), "solved": nd.objective,
+                           "relative_error": err, "max_abs_dlogx": float(np.max(np.abs(np.asarray(xi) - nd.x))),
+                           "regime_change": change, "accepted": passed})
+            if not passed:
+                if b.s - a.s > 2 * width:
+                    queue += [(a, nd), (nd, b)]
+                else:
+                    narrow += [(a, nd, kb), (nd, b, kb)]
+        br.sort(key=lambda n: n.s)
+
+    # 3. the grid: the lower branch's interpolant, or solved directly (from both ends' designs) inside the
+    #    narrow intervals
+    Ys = np.stack([_hermite(br)(S) for br in branches])
+    Xs = np.stack([_pchip_x(br)(S) for br in branches])
+    for (a, b, kb) in narrow + unused:  # failed its checks, or not the lower branch: not used there
+        Ys[kb][(S > a.s) & (S < b.s)] = np.nan
+    pick = np.argmin(np.where(np.isfinite(Ys), Ys, np.inf), axis=0)
+    Y = np.take_along_axis(Ys, pick[None], 0)[0]
+    X = np.take_along_axis(Xs, pick[None, ..., None], 0)[0]
+    direct = np.zeros(S.shape, bool)
+    for (a, b, kb) in narrow:
+        inside = (S > a.s) & (S < b.s) & ~direct
+        starts = [n.x for n in (a, b) if np.isfinite(n.objective)] or [x_start]
+        for idx in zip(*np.nonzero(inside)):
+            nd = node_at(float(S[idx]), starts, "direct")
+            if not Y[idx] <= nd.objective:  # NaN-aware: the direct solve, unless another branch is lower
+                Y[idx], X[idx] = nd.objective, nd.x
+            direct[idx] = True
+    out = sorted([n for br in branches for n in br], key=lambda n: n.s)
+    accepted = [c["relative_error"] for c in checks if c["accepted"]]
+    infeasible = ~np.isfinite(Y)
+    design = {nm: np.exp(X[..., i]) for i, nm in enumerate(problem.space.names)}
+    return ContinuationMap(axis=axis, etas=etas, mus=mus, s=S, objective=Y, x=X, design=design, nodes=tuple(out),
+                           checks=tuple(checks), error_bound=max(accepted) if accepted else np.nan, direct=direct,
+                           infeasible=infeasible, names=tuple(problem.space.names), solves=count[0],
+                           seconds=time.time() - t0, tolerance=tol)

@@ -1,0 +1,201 @@
+"""``railsusp optimize --design-map``: the best-ride (eta, mu) map by continuation, with its files.
+
+Writes ``design_map.csv`` (one row per grid point: eta, mu, the path parameter, best objective,
+the optimal design, how the point was obtained), ``design_map.json`` (the same, plus the
+continuation nodes, every midpoint check, the measured interpolation error, K_o's work ratio and
+the optional independent checks) and ``design_map.png`` (contours of the best objective with the
+boundary inside which the paper's K_o is self-powered).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..design import CoDesignProblem, DesignSpace, Limits, continuation_map, parse_bounds, parse_vary, solve
+from ..design import OptimizationError, work_ratio_bound
+from ..model import VehicleParams
+from ._report import SYNTHETIC_NOTE, finite_or_none, save_figure, save_json, write_csv
+
+
+def parse_axis(spec: str) -> tuple[str, np.ndarray]:
+    """'eta=0.05:0.5:50' -> ('eta', 50 values from 0.05 to 0.5 inclusive); 'mu=0.1' -> one value."""
+    name, sep, rng = spec.partition("=")
+    name = name.strip()
+    if not sep or name not in ("eta", "mu"):
+        raise ValueError(f"--design-map: {spec!r} is not eta=LO:HI:N or mu=LO:HI:N")
+    parts = rng.split(":")
+    try:
+        if len(parts) == 1:
+            vals = np.array([float(parts[0])])
+        elif len(parts) == 3:
+            lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
+            if n < 1 or n > 1000:
+                raise ValueError
+            if not lo <= hi:
+                raise ValueError
+            vals = np.linspace(lo, hi, n)
+        else:
+            raise ValueError
+    except ValueError:
+        raise ValueError(f"--design-map: {spec!r}: expected {name}=LO:HI:N with LO <= HI and 1 <= N <= 1000, "
+                         f"or {name}=VALUE") from None
+    if not np.all(np.isfinite(vals)) or vals.min() < 0 or vals.max() >= 1:
+        raise ValueError(f"--design-map: {name} values must lie in [0, 1), got {spec!r}")
+    return name, vals
+
+
+def _ko_work_ratio(problem: CoDesignProblem):
+    """A+/A- (ideal) or E+/E- (electromechanical, eq17) of the paper's design on each track."""
+    x0 = problem.space.x0()
+    iw = [i for i, n in enumerate(problem.constraint_names()) if n.startswith("W[")]
+    if problem.actuator_model == "ideal":  # W = A+ - A- + eta (A+ + A-) at mu = 0
+        w0 = np.asarray(problem.compiled_vector(x0, 0.0, 0.0, 0.0))[1:][iw] * 10.0
+        w1 = np.asarray(problem.compiled_vector(x0, 1.0, 0.0, 0.0))[1:][iw] * 10.0
+        ap = w1 / 2.0
+        return ap / (ap - w0)
+    w0 = np.asarray(problem.compiled_vector(x0, problem.eta, 0.0, 0.0))[1:][iw] * 10.0  # E+ - E-
+    w1 = np.asarray(problem.compiled_vector(x0, problem.eta, 1.0, 0.0))[1:][iw] * 10.0  # E+
+    return w1 / (w1 - w0)
+
+
+def run_design_map(tracks, p: VehicleParams | None = None, *, actuator_model="ideal", eta=0.35, mu=0.0,
+                   vary="rho", bounds=None, objective="yca", actuator=None, axes=(), out=None, force=False,
+                   check_points: int = 0, seed: int = 0, nodes: int = 17, tol: float = 2e-5, progress=None,
+                   limits: Limits | None = None) -> dict:
+    """Best design for every (eta, mu) of the grid (``axes``: specs for :func:`parse_axis`); JSON-ready.
+
+    ``check_points``: that many grid points (seeded) solved again by independent ``optimize`` runs
+    from the paper's design, and compared with the map."""
+    p = VehicleParams() if p is None else p
+    grid = {"eta": np.array([eta]), "mu": np.array([mu])}
+    for spec in axes:
+        name, vals = parse_axis(spec)
+        grid[name] = vals
+    if out is not None and not force and (Path(out) / "design_map.json").exists():
+        raise ValueError(f"{out}: holds a design map (design_map.json); --force overwrites it")
+    names = parse_vary(vary) if isinstance(vary, str) else tuple(vary)
+    space = DesignSpace.create(names, actuator=actuator,
+                               bounds=parse_bounds(bounds) if isinstance(bounds, str) else bounds)
+    problem = CoDesignProblem(tuple(tracks), p, space, actuator_model=actuator_model, objective=objective,
+                              limits=limits or Limits(), eta=eta, mu=mu, budget=0.0)
+    if actuator_model != "ideal" and any(s.strip().startswith("eta") for s in axes):
+        raise ValueError(f"--design-map: the {actuator_model} actuator's energy W = E+ - (1 - mu) E- does not "
+                         "depend on eta; give mu=LO:HI:N only")
+    t0 = time.time()
+    m = continuation_map(problem, grid["eta"], grid["mu"], nodes=nodes, tol=tol, progress=progress)
+    ko = _ko_work_ratio(problem)
+    checks = []
+    if check_points:
+        rng = np.random.default_rng(seed)
+        flat = rng.choice(m.objective.size, size=min(check_points, m.objective.size), replace=False)
+        for k in flat:
+            i, j = np.unravel_index(k, m.objective.shape)
+            e, u = float(m.etas[i]), float(m.mus[j])
+            tc = time.time()
+            try:
+                r = solve(problem, e, u, 0.0)
+                y, x = r.objective, r.x
+            except OptimizationError as exc:
+                y, x = np.nan, None
+                if progress is not None:
+                    progress(f"check at eta {e:.4f}, mu {u:.4f}: {exc}")
+            d = {"eta": e, "mu": u, "s": float(m.s[i, j]), "map": finite_or_none(m.objective[i, j]),
+                 "optimize": finite_or_none(y), "relative_difference": finite_or_none(
+                     abs(m.objective[i, j] - y) / abs(y)) if np.isfinite(y) else None,
+                 "max_abs_dlogx": None if x is None else float(np.max(np.abs(m.x[i, j] - x))),
+                 "seconds": time.time() - tc}
+            checks.append(d)
+            if progress is not None:
+                progress(f"independent optimize at eta {e:.4f}, mu {u:.4f}: {y:.6f} vs map "
+                         f"{m.objective[i, j]:.6f} (relative difference {d['relative_difference']:.1e})")
+    seconds = time.time() - t0
+    axis = m.axis
+    res = {
+        "axis": axis, "axis_definition": ("r = (1 - mu)(1 - eta)/(1 + eta): W <= 0 iff A+/A- <= r (eq 14)"
+                                          if axis == "r" else "1 - mu: W <= 0 iff E+/E- <= 1 - mu"),
+        "eta": m.etas.tolist(), "mu": m.mus.tolist(), "objective": [[finite_or_none(v) for v in row]
+                                                                      for row in m.objective],
+        "objective_definition": " + ".join(f"{w:g} * {k}" for k, w in problem.objective) + " (mm/s^2, mrad/s^2)",
+        "design": {nm: [[finite_or_none(v) for v in row] for row in m.design[nm]] for nm in m.names},
+        "free_variables": list(m.names), "tracks": problem.track_names, "actuator_model": actuator_model,
+        "speed_m_s": float(p.speed),
+        "nodes": [n.to_dict() for n in m.nodes], "midpoint_checks": list(m.checks),
+        "interpolation_error_bound": finite_or_none(m.error_bound), "tolerance": m.tolerance,
+        "directly_solved_points": int(m.direct.sum()), "infeasible_points": int(m.infeasible.sum()),
+        "solves": m.solves, "map_seconds": m.seconds, "seconds": seconds,
+        "paper_design_work_ratio": {t: float(v) for t, v in zip(problem.track_names, ko)},
+        "independent_checks": checks,
+    }
+    if checks:
+        diffs = [c["relative_difference"] for c in checks if c["relative_difference"] is not None]
+        res["independent_checks_max_relative_difference"] = max(diffs) if diffs else None
+    if any(getattr(t, "synthetic", False) for t in tracks):
+        res["note"] = SYNTHETIC_NOTE
+    if out is not None:
+        write_map(Path(out), res, m)
+    return res
+
+
+def write_map(out: Path, res: dict, m) -> None:
+    names = list(m.names)
+    rows = []
+    for i, e in enumerate(m.etas):
+        for j, u in enumerate(m.mus):
+            rows.append([float(e), float(u), float(m.s[i, j]), float(m.objective[i, j]),
+                         *[float(m.design[nm][i, j]) for nm in names],
+                         "solved" if m.direct[i, j] else ("infeasible" if m.infeasible[i, j] else "interpolated")])
+    write_csv(out / "design_map.csv", ["eta", "mu", res["axis"], "objective", *names, "source"], rows)
+    save_json(out / "design_map.json", res)
+    plot_map(res, m, out / "design_map.png")
+
+
+def _label(res) -> str:
+    d = res["objective_definition"].split(" (")[0]
+    return "y_ca RMS" if d == "1 * yca" else d
+
+
+def plot_map(res: dict, m, path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    syn = " (synthetic stand-in)" if res.get("note") else ""
+    tr = ", ".join(res["tracks"])
+    ko = max(res["paper_design_work_ratio"].values())
+    if len(m.etas) > 1 and len(m.mus) > 1:
+        fig, ax = plt.subplots(figsize=(7, 5.2))
+        E, M = np.meshgrid(100 * m.etas, 100 * m.mus, indexing="ij")
+        cs = ax.contourf(M, E, m.objective, levels=20, cmap="viridis")
+        ln = ax.contour(M, E, m.objective, levels=cs.levels[::2], colors="w", linewidths=0.5)
+        ax.clabel(ln, fmt="%.1f", fontsize=7)
+        fig.colorbar(cs, label=f"best {_label(res)} at W <= 0 (mm/s$^2$)")
+        if m.axis == "r":
+            rr = work_ratio_bound(m.etas[:, None], m.mus[None, :])
+            b = ax.contour(M, E, rr, levels=[ko], colors="r", linewidths=2, linestyles="--")
+            ax.plot([], [], "r--", lw=2, label=f"paper K_o self-powered below/left (A+/A- = {ko:.3f})")
+            del b
+        ax.set_xlabel("mu, storage loss (%)")
+        ax.set_ylabel("eta, actuator loss (%)")
+        ax.legend(loc="upper right", fontsize=8)
+    else:
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+        xs = 100 * (m.mus if len(m.mus) > 1 else m.etas)
+        ax.plot(xs, m.objective.ravel(), "-", label="best objective (continuation map)")
+        nodes = [n for n in m.nodes if np.isfinite(n.objective)]
+        nx = [100 * (n.mu if len(m.mus) > 1 else n.eta) for n in nodes]
+        inside = [(min(xs) <= v <= max(xs)) for v in nx]
+        ax.plot([v for v, k in zip(nx, inside) if k], [n.objective for n, k in zip(nodes, inside) if k], "o",
+                ms=4, label="continuation nodes (SLSQP solves)")
+        if m.axis == "1-mu":
+            ax.axvline(100 * (1 - ko), color="r", ls="--", label="paper design self-powered left of here")
+        ax.set_xlabel("mu, storage loss (%)" if len(m.mus) > 1 else "eta, actuator loss (%)")
+        ax.set_ylabel(f"best {_label(res)} at W <= 0 (mm/s$^2$)")
+        ax.legend(fontsize=8)
+    ax.set_title(f"Design map, {res['actuator_model']} actuator, {tr}{syn}: {res['solves']} solves, "
+                 f"interpolation error <= {res['interpolation_error_bound']:.1e}", fontsize=9)
+    save_figure(fig, path)
+    plt.close(fig)
