@@ -6,8 +6,10 @@
 3. Ride-energy Pareto front on section1 (sweeping the energy budget W <= b).
 4. Electromechanical actuator, mu 15 %: one design (rho, k_t, n, r_arm) self-powered on all
    three tracks at once, within 3000 rpm and the motor torques.
-5. Design map: best y_ca for every (eta, mu) of a grid by one vmapped augmented-Lagrangian solve
-   (on the first 400 m of section1), checked at two points against SLSQP.
+5. Design map: best y_ca over a 50 x 50 (eta, mu) grid on the full section1 by continuation on
+   r(eta, mu), checked at random points against independent SLSQP runs.
+6. Robust design: one design over 16 German-low realisations, checked on 64 fresh ones beside the
+   single-realisation optimum and K_o.
 """
 
 import dataclasses
@@ -17,9 +19,10 @@ import numpy as np
 
 import railsusp_jax as rs
 from railsusp_jax.control import K_O_RHO, SwitchingSettings
-from railsusp_jax.design import (CoDesignProblem, DesignSpace, OptimizationError, design_map, optimize_guarded,
-                                 pareto_front, problem_solver, solve)
-from railsusp_jax.studies import md_table, passive_study, run_codesign, save_figure, save_json, write_csv
+from railsusp_jax.design import (CoDesignProblem, DesignSpace, OptimizationError, optimize_guarded, pareto_front,
+                                 problem_solver, solve)
+from railsusp_jax.studies import (TrackClass, md_table, passive_study, robustness_table, run_codesign, run_design_map,
+                                  run_ensemble, save_figure, save_json, write_csv)
 from railsusp_jax.track import BUNDLED
 
 NAME = "optimised"
@@ -195,49 +198,46 @@ def run(out_dir, quick=False, progress=print):
               "store, the energy no longer limits the gain the way W <= 0 does in the LQR co-design: the "
               "optimiser raises K_o's force authority (lower rho4) and lets the guard ration the energy.")
 
-    # 5: design map on the first 400 m of section1 (one compiled solve over the grid)
+    # 5: design map by continuation on r(eta, mu) (the full section1; quick: its first 400 m, 10 x 10)
     s1 = tracks["section1"]
-    t1k = _head(s1, 400.0, "section1-400m")
-    dprob = CoDesignProblem((t1k,), p, DesignSpace.create(("rho13", "rho2", "rho4")))
-    etas = [0.2, 0.4] if quick else [0.15, 0.30, 0.45]
-    mus = [0.1] if quick else [0.0, 0.15, 0.30]
-    progress(f"design map: {len(etas)} x {len(mus)} (eta, mu) optimisations in one compiled solve (lax.map on CPU)")
-    dm = design_map(dprob, etas, mus, batch="auto")
-    checks = []
-    for (i, j) in ((0, 0), (len(etas) - 1, len(mus) - 1)):
-        r = solve(dprob, etas[i], mus[j])
-        checks.append([etas[i], mus[j], float(dm["objective"][i, j]), r.objective,
-                       float(np.max(np.abs(dm["x"][i, j] - r.x)))])
-    write_csv(out_dir / "design_map.csv", ["eta", "mu", "yca_mm_s2", "rho13", "rho4", "max_violation"],
-              [[e, m, float(dm["objective"][i, j]), float(dm["design"]["rho13"][i, j]), float(dm["design"]["rho4"][i, j]),
-                float(dm["max_violation"][i, j])] for i, e in enumerate(etas) for j, m in enumerate(mus)])
-    pas1k = float(passive_study(p, t1k)["yca"]) * 1e3
-    fig, ax = plt.subplots(figsize=(6.5, 5))
-    # one cell per grid point, ticks at the grid values (no axis range outside the grid)
-    im = ax.imshow(dm["objective"], origin="lower", cmap="viridis", aspect="auto")
-    fig.colorbar(im, label="best y_ca at W <= 0 (mm/s$^2$)")
-    for i, e in enumerate(etas):
-        for j, m in enumerate(mus):
-            ax.text(j, i, f"{dm['objective'][i, j]:.1f}", ha="center", va="center", color="w", fontsize=8)
-    ax.set_xticks(range(len(mus)), [f"{100 * m:g}" for m in mus])
-    ax.set_yticks(range(len(etas)), [f"{100 * e:g}" for e in etas])
-    ax.set_xlabel("mu, storage loss (%)")
-    ax.set_ylabel("eta, actuator loss (%)")
-    ax.set_title(f"Design map (Fig 4 as design): first 400 m of section1 (synthetic), passive {pas1k:.1f}",
-                 fontsize=9)
-    save_figure(fig, out_dir / "design_map.png")
-    plt.close(fig)
-    data["design_map"] = {"eta": etas, "mu": mus, "objective": dm["objective"].tolist(), "checks": checks,
-                          "passive_yca": pas1k}
-    md.append("\n**Design map** (first 400 m of section1; one compiled augmented-Lagrangian solve for the whole "
-              "grid: vmapped on accelerators, lax.map on CPU), best y_ca at W <= 0:\n")
-    md.append(md_table(["eta \\ mu"] + [f"{100 * m:.0f} %" for m in mus],
-                       [[f"{100 * e:.0f} %"] + [float(dm["objective"][i, j]) for j in range(len(mus))]
-                        for i, e in enumerate(etas)]))
-    md.append("\nChecked against single SLSQP optimisations: "
-              + "; ".join(f"(eta {c[0]:.2f}, mu {c[1]:.2f}): {c[2]:.5f} vs {c[3]:.5f}, |d log x| {c[4]:.1e}"
-                          for c in checks) + f". Passive on these 400 m: {pas1k:.2f} mm/s^2."
-              "\n\n![design map](optimised/design_map.png)")
+    dm_track = _head(s1, 400.0, "section1-400m") if quick else s1
+    n_grid = 10 if quick else 50
+    progress(f"design map: {n_grid} x {n_grid} (eta, mu) by continuation on r = (1 - mu)(1 - eta)/(1 + eta) "
+             f"({dm_track.name})")
+    dm = run_design_map([dm_track], p, vary="rho", axes=(f"eta=0.05:0.5:{n_grid}", f"mu=0:0.5:{n_grid}"),
+                        out=out_dir / "design_map", force=True, check_points=2 if quick else 5, seed=7,
+                        progress=progress)
+    data["design_map"] = {k: dm[k] for k in ("eta", "mu", "objective", "solves", "map_seconds",
+                                              "interpolation_error_bound", "directly_solved_points",
+                                              "independent_checks", "paper_design_work_ratio")}
+    ko_r = max(dm["paper_design_work_ratio"].values())
+    md.append(f"\n**Design map** ({dm_track.name}, {n_grid} x {n_grid} (eta, mu), ideal actuator, rho free): with "
+              "W = (1 + eta) A+ - (1 - mu)(1 - eta) A-, W <= 0 is A+/A- <= r(eta, mu) = (1 - mu)(1 - eta)/(1 + eta) "
+              "and nothing else depends on (eta, mu), so the map is one curve y*(r): "
+              f"{dm['solves']} SLSQP solves along r (two warm-started sweeps, midpoint checks, bisection at the kink "
+              f"where the energy constraint lets go) in {dm['map_seconds']:.1f} s, cubic Hermite interpolation with "
+              "dy*/dr from the energy multiplier (envelope theorem); measured interpolation error "
+              f"<= {dm['interpolation_error_bound']:.1e} (relative), {dm['directly_solved_points']} grid points "
+              "solved directly. Independent SLSQP runs from K_o at random grid points: "
+              + "; ".join(f"(eta {c['eta']:.3f}, mu {c['mu']:.3f}) {c['optimize']:.5f} vs map {c['map']:.5f}"
+                          for c in dm["independent_checks"])
+              + f". The paper's K_o is self-powered where r >= its A+/A- = {ko_r:.3f} (red line)."
+              "\n\n![design map](optimised/design_map/design_map.png)")
+
+    # 6: robust design over a track class: 16 realisations of German low, checked on 64 fresh ones
+    ens_class = (TrackClass("german-low", 4, 400.0) if quick else TrackClass("german-low", 16, 2500.0))
+    n_val = 8 if quick else 64
+    progress(f"robust design: {ens_class.realisations} realisations of German low ({ens_class.length_m:g} m), "
+             f"{n_val} fresh ones for validation")
+    ens = run_ensemble(ens_class, p, validation=n_val, out=out_dir / "ensemble", force=True, progress=progress)
+    data["ensemble"] = {k: ens[k] for k in ("track_class", "design", "objective", "validation")}
+    md.append(f"\n**Robust design over a track class** ({ens_class.realisations} seeded realisations of the "
+              f"German-low PSD, {ens_class.length_m:g} m each, RMS {ens_class.rms_mm:g} mm, band "
+              f"{ens_class.band_m[0]:g}-{ens_class.band_m[1]:g} m; W <= 0 on every realisation, one vmapped batch), "
+              f"checked on {n_val} fresh realisations the optimiser never saw:\n")
+    md.append(robustness_table(ens))
+    md.append("\nA design tuned to W = 0 on one realisation has no margin on the next (the work ratio A+/A- of a "
+              "2.5 km realisation scatters); the ensemble design buys the margin with ride.")
     save_json(out_dir / "optimised.json", data)
     summ = {"section1_improvement_over_Ko_pct": per["section1"]["improvement_over_paper_pct"],
             "em_self_powered_all": em is not None and all(t["W_J"] <= 1e-6 for t in em["per_track"].values())}

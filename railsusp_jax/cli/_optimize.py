@@ -7,9 +7,10 @@ import sys
 import numpy as np
 
 from ..design import OptimizationError
-from ..studies import default_validation, run_codesign, run_design_map, summary_text
+from ..studies import (default_validation, ensemble_text, parse_ensemble, run_codesign, run_design_map, run_ensemble,
+                       run_spectral_design, spectral_text, summary_text)
 from ..track import resolve_track
-from ._common import (actuator, emit, finite, json_parent, nonneg_int, positive, positive_int, track_meta,
+from ._common import (actuator, emit, finite, json_parent, nonneg_int, parse_band, positive, positive_int, track_meta,
                       unit_interval, vehicle, vehicle_parent)
 
 
@@ -47,6 +48,25 @@ def add_parser(sub):
     m.add_argument("--map-nodes", type=positive_int, default=17, help="initial continuation nodes (>= 2)")
     m.add_argument("--map-tol", type=positive, default=2e-5,
                    help="relative interpolation error every midpoint check must meet")
+    e = o.add_argument_group("robust design over a track class (seeded synthetic realisations)")
+    e.add_argument("--ensemble", default=None, metavar="PSD:realisations=N:length=L[:rms=MM:band=LMIN:LMAX]",
+                   help="optimise over N realisations at once (e.g. german-low:realisations=16:length=2500; "
+                        "default rms 1 mm, band 3:80 m); replaces --tracks; writes ensemble.json, robustness.csv")
+    e.add_argument("--ensemble-constraint", default="all", metavar="all|quantile:Q",
+                   help="W <= 0 on every realisation (all), or on the Gaussian Q-quantile of W/(E+ + |E-|)")
+    e.add_argument("--validate-realisations", type=positive_int, default=64,
+                   help="fresh realisations (never used in the optimisation) the designs are checked on")
+    f = o.add_argument_group("spectral mode (expected ride and work ratio of a track PSD, no simulation)")
+    f.add_argument("--domain", default="time", choices=["time", "spectral"],
+                   help="spectral: optimise the expected y_ca at E[W] <= 0 for --psd, then check the design on "
+                        "--check-realisations seeded tracks of that class")
+    f.add_argument("--psd", default="german-low", help="german-low|german-high|fra-1..fra-6 (spectral mode)")
+    f.add_argument("--rms", type=positive, default=1.0, help="track RMS in the band, mm (spectral mode)")
+    f.add_argument("--band", type=parse_band, default=(3.0, 80.0), help="wavelength band LMIN:LMAX, m (spectral mode)")
+    f.add_argument("--points", type=positive_int, default=600, help="frequency points (spectral mode)")
+    f.add_argument("--check-realisations", type=positive_int, default=16,
+                   help="time-domain check of the spectral design on this many realisations")
+    f.add_argument("--check-length", type=positive, default=2500.0, help="length of each realisation, m")
     o.set_defaults(func=run)
 
 
@@ -92,8 +112,67 @@ def _design_map(args, p, tracks) -> int:
     return 0
 
 
+def _ensemble(args, p) -> int:
+    if args.actuator != "ideal":
+        raise ValueError("--ensemble: the ideal actuator only (eq 14 with --eta, --mu)")
+    if args.budget != 0.0:
+        raise ValueError(f"--ensemble needs --budget 0 (got {args.budget:g} J)")
+    if args.design_map is not None:
+        raise ValueError("--ensemble and --design-map: one at a time")
+    tc = parse_ensemble(args.ensemble)
+
+    def progress(msg):
+        if not args.quiet:
+            print(f"  {msg}", file=sys.stderr, flush=True)
+
+    try:
+        res = run_ensemble(tc, p, eta=args.eta, mu=args.mu, vary=args.vary, bounds=args.bounds,
+                           objective=args.objective, constraint=args.ensemble_constraint,
+                           validation=args.validate_realisations, out=args.out, force=args.force, progress=progress,
+                           maxiter=args.maxiter)
+    except KeyboardInterrupt:
+        print("railsusp: ensemble design interrupted (nothing written)", file=sys.stderr)
+        return 130
+    except (OptimizationError, RuntimeError, FloatingPointError) as exc:
+        print(f"railsusp: error: {exc}", file=sys.stderr)
+        return 3
+    emit(res, args.json, ensemble_text(res))
+    return 0
+
+
+def _spectral(args, p) -> int:
+    if args.actuator != "ideal":
+        raise ValueError("--domain spectral: the ideal actuator only (eq 14 with --eta, --mu)")
+    if args.budget != 0.0:
+        raise ValueError(f"--domain spectral needs --budget 0 (got {args.budget:g} J)")
+
+    def progress(msg):
+        if not args.quiet:
+            print(f"  {msg}", file=sys.stderr, flush=True)
+
+    try:
+        res = run_spectral_design(args.psd, p, rms_mm=args.rms, band_m=args.band, eta=args.eta, mu=args.mu,
+                                  vary=args.vary, bounds=args.bounds, objective=args.objective, points=args.points,
+                                  check=args.check_realisations, length_m=args.check_length, out=args.out,
+                                  force=args.force, progress=progress, maxiter=args.maxiter)
+    except KeyboardInterrupt:
+        print("railsusp: spectral design interrupted (nothing written)", file=sys.stderr)
+        return 130
+    except (OptimizationError, RuntimeError, FloatingPointError) as exc:
+        print(f"railsusp: error: {exc}", file=sys.stderr)
+        return 3
+    emit(res, args.json, spectral_text(res))
+    return 0
+
+
 def run(args) -> int:
     p = vehicle(args)
+    if args.domain == "spectral":
+        if args.ensemble is not None or args.design_map is not None:
+            raise ValueError("--domain spectral: without --ensemble or --design-map")
+        return _spectral(args, p)
+    if args.ensemble is not None:
+        return _ensemble(args, p)
     names = [n.strip() for n in args.tracks.split(",") if n.strip()]
     if not names:
         raise ValueError("--tracks: give at least one track (bundled name or CSV path)")

@@ -5,6 +5,7 @@ continuation on the work-ratio bound r(eta, mu), and K_o's weights designed for
 the guarded eq (18) loop."""
 
 from ._guarded import GUARDED_BOUNDS, GuardedOptimum, guarded_run, optimize_guarded
+from ._spectral import SpectralProblem
 from ._continuation import ContinuationMap, MapNode, continuation_map, work_ratio_bound
 from ._auglag import design_map, problem_solver, solve_al, solve_al_stepwise
 from ._optimize import METHODS, optimize, pareto_front
@@ -15,7 +16,7 @@ from ._space import ALIASES, DEFAULT_BOUNDS, KNOWN, LEGACY_KEYS, UNITS, DesignSp
 
 __all__ = [
     "GUARDED_BOUNDS", "GuardedOptimum", "guarded_run", "optimize_guarded",
-    "ContinuationMap", "MapNode", "continuation_map", "work_ratio_bound",
+    "SpectralProblem", "ContinuationMap", "MapNode", "continuation_map", "work_ratio_bound",
     "design_map", "problem_solver", "solve_al", "solve_al_stepwise", "METHODS", "optimize", "pareto_front",
     "ACTUATOR_MODELS", "ENERGY_SCALE_J", "CoDesignProblem", "Limits", "Problem", "parse_objective",
     "OptimizationError", "OptimizeResult", "constraints_json", "finish", "fitted_multipliers", "kkt_residual",

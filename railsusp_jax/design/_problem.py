@@ -38,10 +38,19 @@ from ..metrics import (DEFAULT_SUBSTEPS, RIDE_KEYS, actuator_duty, electrical_en
                        eq17_energy, ks_max, ride_indices, stability_measures)
 from ..model import VehicleParams, active_plant
 from ..simulate import simulate
+from ..track import Track
 from ._space import DesignSpace, parse_vary
 
 ACTUATOR_MODELS = ("ideal", "eq17", "electromechanical")
 ENERGY_SCALE_J = 10.0
+#: the quantile constraint's scale: w = W / (E+ + |E-|) of 0.01 counts as 1 (as 10 J does for W)
+ENERGY_QUANTILE_SCALE = 100.0
+
+
+def _normal_quantile(q: float) -> float:
+    import scipy.stats
+
+    return float(scipy.stats.norm.ppf(q))
 RPM = 60.0 / (2.0 * np.pi)
 
 
@@ -100,6 +109,20 @@ class CoDesignProblem:
     eta: float = 0.35
     mu: float = 0.0
     budget: float = 0.0
+    #: "all": W <= budget on every track; "quantile:Q": one constraint instead, on the Gaussian
+    #: estimate of the Q-quantile of the level-free energy ratio w = W / (E+ + |E-|) over the tracks,
+    #: mean(w) + z_Q std(w) <= 0 (budget 0 only), for a design that must stay self-powered on a
+    #: share Q of the track class the tracks are realisations of
+    energy_constraint: str = "all"
+    #: simulate tracks of one length and spacing as one vmapped batch (an ensemble) instead of one
+    #: traced simulation per track (same values; one compiled simulation whatever the track count)
+    batch_tracks: bool = False
+
+    @property
+    def energy_quantile(self) -> float | None:
+        if self.energy_constraint == "all":
+            return None
+        return float(self.energy_constraint.partition(":")[2])
 
     def __post_init__(self):
         tracks = (self.tracks,) if hasattr(self.tracks, "lateral") else tuple(self.tracks)
@@ -120,6 +143,25 @@ class CoDesignProblem:
                 raise ValueError(f"objective term {k!r}: expected ride indices from {RIDE_KEYS}")
         if not self.tracks:
             raise ValueError("the problem needs at least one track")
+        ec = self.energy_constraint
+        if ec != "all":
+            kind, _, q = ec.partition(":")
+            try:
+                ok = kind == "quantile" and 0.5 <= float(q) < 1.0
+            except ValueError:
+                ok = False
+            if not ok:
+                raise ValueError(f"energy constraint {ec!r}: expected 'all' or 'quantile:Q' with 0.5 <= Q < 1")
+            if float(self.budget) != 0.0:
+                raise ValueError("a quantile energy constraint needs the budget 0 (it bounds W / (E+ + |E-|))")
+            if len(self.tracks) < 3:
+                raise ValueError("a quantile energy constraint needs at least 3 tracks (realisations)")
+        if self.batch_tracks:
+            t0 = self.tracks[0]
+            for t in self.tracks:
+                if t.distance.shape != t0.distance.shape or t.spacing != t0.spacing or t.n_valid is not None:
+                    raise ValueError(f"batched tracks need one length and spacing: {t.name!r} differs from "
+                                     f"{t0.name!r}")
         if self.actuator_model == "ideal" and self.space.uses_actuator:
             raise ValueError(f"design variables {self.space.names}: the ideal actuator has no actuator "
                              "parameters; use --actuator eq17 (c_eq) or electromechanical")
@@ -171,7 +213,11 @@ class CoDesignProblem:
         if self.actuator_model == "electromechanical":
             per += ["motor_speed", "peak_torque", "rms_torque"]
         glob = ["stability"] + (["damping"] if self.actuator_model == "electromechanical" else [])
-        return [f"{c}[{t}]" for c in per for t in self.track_names] + glob
+        q = self.energy_quantile
+        head = [] if q is None else [f"W_ratio_quantile[{q:g}]"]
+        if q is not None:
+            per = per[1:]
+        return head + [f"{c}[{t}]" for c in per for t in self.track_names] + glob
 
     # ------------------------------------------------------------------ measures
     def system(self, x, forward_mode=False):
@@ -198,7 +244,8 @@ class CoDesignProblem:
             act = self.space.actuator_of(x)
             sim = simulate(system, track, substeps=self.substeps)
             out = self._peaks(sim, ride_indices(sim), act)
-            out["W"] = electrical_energy(sim, mu, self.smooth_width).W
+            fl = electrical_energy(sim, mu, self.smooth_width)
+            out["W"], out["W_norm"] = fl.W, fl.W / (fl.E_plus - fl.E_minus)
             out["W_exact"] = electrical_energy(sim, mu).W
             duty = actuator_duty(sim, act)
             out["peak_motor_speed_rpm"] = duty.peak_motor_speed * RPM
@@ -207,10 +254,11 @@ class CoDesignProblem:
         sim = simulate(system, track)
         out = self._peaks(sim, ride_indices(sim))
         if self.actuator_model == "ideal":
-            en = lambda w: energy(sim, eta, mu, w).W  # noqa: E731
+            en = lambda w: energy(sim, eta, mu, w)  # noqa: E731
         else:
-            en = lambda w: eq17_energy(sim, self.space.c_eq_of(x), mu, w).W  # noqa: E731
-        out["W"], out["W_exact"] = en(self.smooth_width), en(None)
+            en = lambda w: eq17_energy(sim, self.space.c_eq_of(x), mu, w)  # noqa: E731
+        fl = en(self.smooth_width)
+        out["W"], out["W_norm"], out["W_exact"] = fl.W, fl.W / (fl.E_plus - fl.E_minus), en(None).W
         return out
 
     def closed_loop_matrix(self, x, forward_mode=False):
@@ -224,8 +272,14 @@ class CoDesignProblem:
         eta, mu, _ = self._defaults(eta, mu, None)
         x = jnp.asarray(x)
         system, _ = self.system(x, forward_mode)
-        per = [self._track_measures(x, t, eta, mu, system) for t in self.tracks]
-        out = {k: jnp.stack([d[k] for d in per]) for k in per[0]}
+        if self.batch_tracks and len(self.tracks) > 1:
+            t0 = self.tracks[0]
+            stacked = Track(jnp.stack([t.distance for t in self.tracks]), jnp.stack([t.lateral for t in self.tracks]),
+                            t0.spacing, "batch")
+            out = jax.vmap(lambda t: self._track_measures(x, t, eta, mu, system))(stacked)
+        else:
+            per = [self._track_measures(x, t, eta, mu, system) for t in self.tracks]
+            out = {k: jnp.stack([d[k] for d in per]) for k in per[0]}
         out["abscissa"], out["min_damping"] = stability_measures(system.A)
         return out
 
@@ -236,8 +290,13 @@ class CoDesignProblem:
         L = self.limits
         ks = L.peak_aggregate == "ks"
         pk = lambda exact, smooth: m[smooth] if ks else m[exact]  # noqa: E731
-        cs = [(m["W"] - budget) / ENERGY_SCALE_J,
-              (pk("secondary_max", "secondary_ks") - L.secondary_stroke_m) / L.secondary_stroke_m,
+        q = self.energy_quantile
+        if q is None:
+            cs = [(m["W"] - budget) / ENERGY_SCALE_J]
+        else:  # Gaussian estimate of the q-quantile of the level-free ratio over the realisations
+            w = m["W_norm"]
+            cs = [(jnp.mean(w) + _normal_quantile(q) * jnp.std(w, ddof=1))[None] * ENERGY_QUANTILE_SCALE]
+        cs += [(pk("secondary_max", "secondary_ks") - L.secondary_stroke_m) / L.secondary_stroke_m,
               (pk("primary_max", "primary_ks") - L.primary_deflection_m) / L.primary_deflection_m]
         if self.actuator_model == "electromechanical":
             cs += [(pk("peak_motor_speed_rpm", "motor_speed_ks_rpm") - L.motor_speed_rpm) / L.motor_speed_rpm,

@@ -19,7 +19,10 @@ from ._sweep import batched_runner, parse_spec, run_batch, run_sweep
 _CODESIGN = {"default_validation": ("_codesign", "default_validation"), "read_result": ("_codesign", "read_result"),
              "run_codesign": ("_codesign", "run"), "summary_text": ("_codesign", "summary_text"),
              "write_outputs": ("_codesign", "write_outputs"), "run_design_map": ("_design_map", "run_design_map"),
-             "parse_axis": ("_design_map", "parse_axis")}
+             "parse_axis": ("_design_map", "parse_axis"), "TrackClass": ("_ensemble", "TrackClass"),
+             "parse_ensemble": ("_ensemble", "parse_ensemble"), "run_ensemble": ("_ensemble", "run_ensemble"),
+             "robustness_table": ("_ensemble", "robustness_table"), "ensemble_text": ("_ensemble", "ensemble_text"),
+             "run_spectral_design": ("_ensemble", "run_spectral_design"), "spectral_text": ("_ensemble", "spectral_text")}
 
 
 def __getattr__(name):
@@ -32,7 +35,7 @@ __all__ = [
     "bundled_padded", "em_result", "em_study", "lqr_result", "lqr_study", "passive_result", "passive_studies", "passive_study",
     "summarise", "PAPER_TARGETS", "TABLE2_ETAS", "TABLE2_MU", "TABLE2_W", "Calibration", "StandInTarget",
     "calibrate_stand_in", "legacy_stand_in", "paper_eta_at_zero_W", "paper_implied_works", "stand_in_responses", "stress_track", "ACTUATORS", "CONTROLLERS", "CaseResult", "case_json", "run_case",
-    "default_validation", "read_result", "run_codesign", "summary_text", "write_outputs", "run_design_map", "parse_axis",
+    "default_validation", "read_result", "run_codesign", "summary_text", "write_outputs", "run_design_map", "parse_axis", "TrackClass", "parse_ensemble", "run_ensemble", "robustness_table", "ensemble_text", "run_spectral_design", "spectral_text",
     "SYNTHETIC_NOTE", "md_table", "save_figure", "save_json", "synthetic_note", "write_csv",
     "OUTPUT_KEYS", "PARAM_KEYS", "default_theta", "ride_and_energy", "sensitivity",
     "batched_runner", "parse_spec", "run_batch", "run_sweep",

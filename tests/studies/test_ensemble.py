@@ -1,0 +1,78 @@
+"""Robust design over a track class and the spectral mode (issue #17)."""
+
+import numpy as np
+import pytest
+
+from railsusp_jax.design import CoDesignProblem, SpectralProblem, solve
+from railsusp_jax.studies import TrackClass, parse_ensemble, run_ensemble
+from tests._helpers import best_fd_error, fd_step_study
+
+
+def test_parse_ensemble_spec():
+    tc = parse_ensemble("german-low:realisations=16:length=2500:rms=1.5:band=3:120")
+    assert (tc.psd, tc.realisations, tc.length_m, tc.rms_mm, tc.band_m) == ("german-low", 16, 2500.0, 1.5, (3.0, 120.0))
+    for bad in ("german-lo:realisations=4:length=100", "german-low:realisations=1:length=100",
+                "german-low:length=100", "german-low:realisations=4:length=100:band=80:3",
+                "german-low:realisations=4:length=100:colour=red"):
+        with pytest.raises(ValueError, match="--ensemble"):
+            parse_ensemble(bad)
+
+
+def test_batched_tracks_give_the_per_track_values(params):
+    tc = TrackClass("german-low", 3, 150.0)
+    tracks = tc.training()
+    x = CoDesignProblem((tracks[0],), params, "rho").space.x0()
+    a = CoDesignProblem(tuple(tracks), params, "rho").compiled_vector(x)
+    b = CoDesignProblem(tuple(tracks), params, "rho", batch_tracks=True).compiled_vector(x)
+    np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.slow
+def test_ensemble_design_is_self_powered_on_every_training_realisation(params):
+    res = run_ensemble(TrackClass("german-low", 3, 150.0), params, validation=3)
+    tr = res["training"]
+    assert tr["ensemble"]["self_powered"] == 3 and tr["ensemble"]["worst_W_J"] <= 1e-6
+    assert tr["single_realisation"]["worst_W_J"] >= tr["ensemble"]["worst_W_J"]
+    assert res["objective"] >= res["single_realisation"]["objective"] - 1e-9  # robustness costs ride
+    assert res["validation"]["ensemble"]["realisations"] == 3
+    assert "synthetic" in res["note"]
+
+
+def test_quantile_constraint_bounds_the_gaussian_quantile(params):
+    tracks = TrackClass("german-low", 4, 150.0).training()
+    prob = CoDesignProblem(tuple(tracks), params, "rho", batch_tracks=True, energy_constraint="quantile:0.9")
+    r = solve(prob, 0.35, 0.0)
+    m = prob.compiled_measures(r.x)
+    w = np.asarray(m["W_norm"])
+    assert w.mean() + 1.2815515655446004 * w.std(ddof=1) == pytest.approx(0.0, abs=1e-7)
+    with pytest.raises(ValueError, match="quantile"):
+        CoDesignProblem(tuple(tracks), params, "rho", energy_constraint="quantile:1.5")
+
+
+@pytest.fixture(scope="module")
+def spectral(params):
+    return SpectralProblem("german-low", (3.0, 80.0), 1.0, params, points=300)
+
+
+def test_spectral_optimum_meets_the_expected_energy_bound(spectral):
+    r = solve(spectral, 0.35, 0.0)
+    assert spectral.constraint_names()[0] in r.active
+    rep, ko = spectral.report(r.x), spectral.report(spectral.space.x0())
+    assert abs(rep["W_ratio"]) < 1e-8 and rep["ride"]["yca"] < ko["ride"]["yca"]
+    # level-free: the work ratio does not depend on the RMS, the ride scales with it
+    other = spectral.replace(rms_mm=2.5).report(r.x)
+    assert other["W_ratio"] == pytest.approx(rep["W_ratio"], abs=1e-12)
+    assert other["ride"]["yca"] == pytest.approx(2.5 * rep["ride"]["yca"], rel=1e-10)
+
+
+def test_spectral_jacobian_matches_central_differences(spectral):
+    x = spectral.space.x0()
+    v, J = (np.asarray(a) for a in spectral.compiled_jacobian(x))
+    for i in range(x.size):
+        for k in (0, 1):  # objective and the energy ratio
+            def g(t, i=i, k=k):
+                z = x.copy()
+                z[i] = t
+                return float(np.asarray(spectral.compiled_vector(z))[k])
+            study = fd_step_study(g, x[i], steps=(1e-3, 3e-4, 1e-4, 3e-5))
+            assert best_fd_error(J[k, i], study, floor=1e-6 * abs(v[k]) + 1e-9) < 1e-5, (i, k, study, J[k, i])
