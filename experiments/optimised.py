@@ -236,8 +236,8 @@ def run(out_dir, quick=False, progress=print):
               f"{ens_class.band_m[0]:g}-{ens_class.band_m[1]:g} m; W <= 0 on every realisation, one vmapped batch), "
               f"checked on {n_val} fresh realisations the optimiser never saw:\n")
     md.append(robustness_table(ens))
-    md.append("\nA design tuned to W = 0 on one realisation has no margin on the next (the work ratio A+/A- of a "
-              "2.5 km realisation scatters); the ensemble design buys the margin with ride.")
+    md.append(f"\nA design tuned to W = 0 on one realisation has no margin on the next (the work ratio A+/A- of a "
+              f"{ens_class.length_m:g} m realisation scatters); the ensemble design buys the margin with ride.")
     save_json(out_dir / "optimised.json", data)
     summ = {"section1_improvement_over_Ko_pct": per["section1"]["improvement_over_paper_pct"],
             "em_self_powered_all": em is not None and all(t["W_J"] <= 1e-6 for t in em["per_track"].values())}

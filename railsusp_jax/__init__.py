@@ -28,7 +28,7 @@ from .simulate import Simulation, simulate  # noqa: E402
 from .track import Track, bundled_track, load_track, synthesize_track, write_track  # noqa: E402
 
 _LAZY = {"CoDesignProblem": "design", "optimize": "design", "OptimizeResult": "design", "DesignSpace": "design",
-         "Limits": "design"}
+         "Limits": "design", "continuation_map": "design", "ContinuationMap": "design", "SpectralProblem": "design"}
 
 
 def __getattr__(name):
@@ -53,6 +53,7 @@ __all__ = [
     "RideIndices", "ride", "Deflections", "deflections", "EnergyFlows", "energy", "eq14_from_works",
     "mechanical_works", "electrical_energy", "ActuatorDuty", "actuator_duty",
     # design (lazy)
-    "CoDesignProblem", "optimize", "OptimizeResult", "DesignSpace", "Limits",
+    "CoDesignProblem", "optimize", "OptimizeResult", "DesignSpace", "Limits", "continuation_map", "ContinuationMap",
+    "SpectralProblem",
 ]
 __version__ = "0.2.0"
