@@ -29,6 +29,7 @@ from ..control import close_loop, lqr_design
 from ..metrics import RIDE_KEYS, expected_energy_rate, spectral_ride, stability_measures
 from ..metrics import frequency
 from ..model import VehicleParams, active_plant
+from ..track import PSD_NAMES
 from ._problem import ENERGY_QUANTILE_SCALE, Limits, parse_objective
 from ._space import DesignSpace, parse_vary
 
@@ -59,8 +60,6 @@ class SpectralProblem:
             object.__setattr__(self, "space", DesignSpace.create(names))
         if isinstance(self.objective, str):
             object.__setattr__(self, "objective", parse_objective(self.objective))
-        from ..track import PSD_NAMES
-
         if self.psd not in PSD_NAMES:
             raise ValueError(f"--psd: unknown spectrum {self.psd!r}; expected one of {', '.join(PSD_NAMES)}")
         if not self.rms_mm > 0:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..design import CoDesignProblem, DesignSpace, Limits, parse_bounds, parse_vary, solve
+from ..design import CoDesignProblem, DesignSpace, Limits, SpectralProblem, parse_bounds, parse_vary, solve
 from ..model import VehicleParams
 from ..track import PSD_NAMES, synthesize_track
 from ._report import md_table, save_json, write_csv
@@ -193,8 +193,6 @@ def run_spectral_design(psd="german-low", p: VehicleParams | None = None, *, rms
     """Spectral-mode optimum (expected ride at E[W] <= 0 from the PSD, no simulation), checked in the time
     domain on ``check`` seeded realisations of the same class, and used as a warm start of the
     time-domain optimisation on the first of them (beside a start from K_o)."""
-    from ..design import SpectralProblem
-
     p = VehicleParams() if p is None else p
     if out is not None and not force and (Path(out) / "spectral_design.json").exists():
         raise ValueError(f"{out}: holds a spectral design (spectral_design.json); --force overwrites it")
