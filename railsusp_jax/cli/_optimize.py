@@ -70,33 +70,26 @@ def add_parser(sub):
     o.set_defaults(func=run)
 
 
-def _design_map(args, p, tracks) -> int:
-    if args.resume:
-        raise ValueError("--design-map: --resume is not supported (a map takes seconds; run it again)")
-    if args.budget != 0.0:
-        raise ValueError(f"--design-map needs --budget 0 (got {args.budget:g} J): only W <= 0 reduces to A+/A- <= r")
-    if args.method != "SLSQP":
-        raise ValueError("--design-map: the continuation uses SLSQP (drop --method)")
-    if args.map_nodes < 2:
-        raise ValueError(f"--map-nodes: at least 2, got {args.map_nodes}")
-    if not args.map_tol < 1:
-        raise ValueError(f"--map-tol: a relative tolerance in (0, 1), got {args.map_tol:g}")
-
+def _study(args, label: str, call, text) -> int:
+    """Run ``call(progress)`` with progress lines on stderr (unless --quiet); Ctrl-C exits 130, a numerical
+    failure 3 with a one-line message; the result is printed by ``text`` (or as JSON)."""
     def progress(msg):
         if not args.quiet:
             print(f"  {msg}", file=sys.stderr, flush=True)
 
     try:
-        res = run_design_map(tracks, p, actuator_model=args.actuator, eta=args.eta, mu=args.mu, vary=args.vary,
-                             bounds=args.bounds, objective=args.objective, actuator=actuator(args),
-                             axes=args.design_map, out=args.out, force=args.force, check_points=args.check_points,
-                             seed=args.seed, nodes=args.map_nodes, tol=args.map_tol, progress=progress)
+        res = call(progress)
     except KeyboardInterrupt:
-        print("railsusp: design map interrupted (nothing written)", file=sys.stderr)
+        print(f"railsusp: {label} interrupted (nothing written)", file=sys.stderr)
         return 130
     except (OptimizationError, RuntimeError, FloatingPointError) as exc:
         print(f"railsusp: error: {exc}", file=sys.stderr)
         return 3
+    emit(res, args.json, text(res))
+    return 0
+
+
+def _map_text(res: dict) -> str:
     obj = np.asarray([[np.nan if v is None else v for v in row] for row in res["objective"]], dtype=float)
     lines = [f"design map ({res['actuator_model']}, {', '.join(res['tracks'])}): {obj.shape[0]} x {obj.shape[1]} "
              f"(eta, mu) points from {res['solves']} SLSQP solves along {res['axis']} in {res['seconds']:.1f} s",
@@ -108,8 +101,21 @@ def _design_map(args, p, tracks) -> int:
                      f"difference {res['independent_checks_max_relative_difference']:.2e}")
     if res.get("note"):
         lines.append(f"note: {res['note']}")
-    emit(res, args.json, "\n".join(lines) + "\n")
-    return 0
+    return "\n".join(lines) + "\n"
+
+
+def _design_map(args, p, tracks) -> int:
+    if args.resume:
+        raise ValueError("--design-map: --resume is not supported (a map takes seconds; run it again)")
+    if args.budget != 0.0:
+        raise ValueError(f"--design-map needs --budget 0 (got {args.budget:g} J): only W <= 0 reduces to A+/A- <= r")
+    if args.method != "SLSQP":
+        raise ValueError("--design-map: the continuation uses SLSQP (drop --method)")
+    return _study(args, "design map", lambda progress: run_design_map(
+        tracks, p, actuator_model=args.actuator, eta=args.eta, mu=args.mu, vary=args.vary, bounds=args.bounds,
+        objective=args.objective, actuator=actuator(args), axes=args.design_map, out=args.out, force=args.force,
+        check_points=args.check_points, seed=args.seed, nodes=args.map_nodes, tol=args.map_tol, progress=progress),
+        _map_text)
 
 
 def _ensemble(args, p) -> int:
@@ -120,24 +126,10 @@ def _ensemble(args, p) -> int:
     if args.design_map is not None:
         raise ValueError("--ensemble and --design-map: one at a time")
     tc = parse_ensemble(args.ensemble)
-
-    def progress(msg):
-        if not args.quiet:
-            print(f"  {msg}", file=sys.stderr, flush=True)
-
-    try:
-        res = run_ensemble(tc, p, eta=args.eta, mu=args.mu, vary=args.vary, bounds=args.bounds,
-                           objective=args.objective, constraint=args.ensemble_constraint,
-                           validation=args.validate_realisations, out=args.out, force=args.force, progress=progress,
-                           maxiter=args.maxiter)
-    except KeyboardInterrupt:
-        print("railsusp: ensemble design interrupted (nothing written)", file=sys.stderr)
-        return 130
-    except (OptimizationError, RuntimeError, FloatingPointError) as exc:
-        print(f"railsusp: error: {exc}", file=sys.stderr)
-        return 3
-    emit(res, args.json, ensemble_text(res))
-    return 0
+    return _study(args, "ensemble design", lambda progress: run_ensemble(
+        tc, p, eta=args.eta, mu=args.mu, vary=args.vary, bounds=args.bounds, objective=args.objective,
+        constraint=args.ensemble_constraint, validation=args.validate_realisations, out=args.out, force=args.force,
+        progress=progress, maxiter=args.maxiter), ensemble_text)
 
 
 def _spectral(args, p) -> int:
@@ -145,24 +137,10 @@ def _spectral(args, p) -> int:
         raise ValueError("--domain spectral: the ideal actuator only (eq 14 with --eta, --mu)")
     if args.budget != 0.0:
         raise ValueError(f"--domain spectral needs --budget 0 (got {args.budget:g} J)")
-
-    def progress(msg):
-        if not args.quiet:
-            print(f"  {msg}", file=sys.stderr, flush=True)
-
-    try:
-        res = run_spectral_design(args.psd, p, rms_mm=args.rms, band_m=args.band, eta=args.eta, mu=args.mu,
-                                  vary=args.vary, bounds=args.bounds, objective=args.objective, points=args.points,
-                                  check=args.check_realisations, length_m=args.check_length, out=args.out,
-                                  force=args.force, progress=progress, maxiter=args.maxiter)
-    except KeyboardInterrupt:
-        print("railsusp: spectral design interrupted (nothing written)", file=sys.stderr)
-        return 130
-    except (OptimizationError, RuntimeError, FloatingPointError) as exc:
-        print(f"railsusp: error: {exc}", file=sys.stderr)
-        return 3
-    emit(res, args.json, spectral_text(res))
-    return 0
+    return _study(args, "spectral design", lambda progress: run_spectral_design(
+        args.psd, p, rms_mm=args.rms, band_m=args.band, eta=args.eta, mu=args.mu, vary=args.vary, bounds=args.bounds,
+        objective=args.objective, points=args.points, check=args.check_realisations, length_m=args.check_length,
+        out=args.out, force=args.force, progress=progress, maxiter=args.maxiter), spectral_text)
 
 
 def run(args) -> int:
@@ -177,6 +155,8 @@ def run(args) -> int:
     if not names:
         raise ValueError("--tracks: give at least one track (bundled name or CSV path)")
     tracks = [resolve_track(n) for n in names]
+    if args.design_map is not None:  # a map has no validation tracks
+        return _design_map(args, p, tracks)
     if args.validate is None:
         vnames = default_validation(names)
     elif args.validate.strip().lower() == "none":
@@ -184,8 +164,6 @@ def run(args) -> int:
     else:
         vnames = [n.strip() for n in args.validate.split(",") if n.strip()]
     validate = [resolve_track(n) for n in vnames]
-    if args.design_map is not None:
-        return _design_map(args, p, tracks)
 
     def progress(e):
         if not args.quiet:

@@ -95,10 +95,6 @@ class ContinuationMap:
     seconds: float
     tolerance: float
 
-    def value(self, s) -> np.ndarray:
-        """y*(s) by the Hermite interpolant of the nodes (NaN outside the node range)."""
-        return _hermite(self.nodes)(np.asarray(s, dtype=float))
-
 
 def _path(problem: CoDesignProblem):
     """(axis name, s -> (eta, mu), ds -> (d eta/ds, d mu/ds)) of the problem's energy structure."""
@@ -114,24 +110,35 @@ def _grid_s(problem, etas, mus):
     return np.broadcast_to(1.0 - np.asarray(mus)[None, :], (len(etas), len(mus))).copy()
 
 
-def _dc_ds(problem: CoDesignProblem, x, s, budget, path_d):
-    """d c / d s at fixed design: c is affine in eta (at fixed mu) and in mu (at fixed eta)."""
+def endpoint_vectors(problem: CoDesignProblem, x, name: str, at: dict):
+    """[objective, c] of design x at ``name`` ("eta" or "mu") = 0 and = 1, the other held at ``at[...]``:
+    c is affine in eta at fixed mu and in mu at fixed eta (eq 14, and W = E+ - (1 - mu) E-), so the two ends
+    give every c exactly on the whole line."""
+    ends = []
+    for v in (0.0, 1.0):
+        kw = {**at, name: v}
+        ends.append(np.asarray(problem.compiled_vector(x, kw["eta"], kw["mu"], 0.0)))
+    return ends
+
+
+def _dc_ds(problem: CoDesignProblem, x, s, at, path_d):
+    """d c / d s at fixed design along the path s -> (eta, mu) = at(s)."""
     deta, dmu = path_d(s)
-    eta_s, mu_s = _path(problem)[1](s)
+    eta_s, mu_s = at(s)
     out = 0.0
-    if deta:
-        v1 = np.asarray(problem.compiled_vector(x, 1.0, mu_s, budget))
-        v0 = np.asarray(problem.compiled_vector(x, 0.0, mu_s, budget))
-        out = out + (v1 - v0)[1:] * deta
-    if dmu:
-        v1 = np.asarray(problem.compiled_vector(x, eta_s, 1.0, budget))
-        v0 = np.asarray(problem.compiled_vector(x, eta_s, 0.0, budget))
-        out = out + (v1 - v0)[1:] * dmu
+    for name, d in (("eta", deta), ("mu", dmu)):
+        if d:
+            v0, v1 = endpoint_vectors(problem, x, name, {"eta": eta_s, "mu": mu_s})
+            out = out + (v1 - v0)[1:] * d
     return out
 
 
+def _finite(nodes) -> list:
+    return [n for n in nodes if np.isfinite(n.objective)]
+
+
 def _hermite(nodes):
-    ok = [n for n in nodes if np.isfinite(n.objective)]
+    ok = _finite(nodes)
     if len(ok) < 2:
         return lambda s: np.full(np.shape(s), ok[0].objective if ok else np.nan)
     s = np.array([n.s for n in ok])
@@ -140,7 +147,7 @@ def _hermite(nodes):
 
 
 def _pchip_x(nodes):
-    ok = [n for n in nodes if np.isfinite(n.objective)]
+    ok = _finite(nodes)
     s = np.array([n.s for n in ok])
     X = np.array([n.x for n in ok])
     if len(ok) < 2:
@@ -166,7 +173,10 @@ def continuation_map(problem: CoDesignProblem, etas, mus, *, nodes: int = 17, to
         raise ValueError(f"--design-map: the energy budget must be 0 (got {problem.budget:g} J): only W <= 0 "
                          "reduces to one ratio A+/A- <= r(eta, mu)")
     etas, mus = np.atleast_1d(np.asarray(etas, dtype=float)), np.atleast_1d(np.asarray(mus, dtype=float))
-    for name, v, hi_ok in (("eta", etas, False), ("mu", mus, False)):
+    if getattr(problem, "energy_quantile", None) is not None:
+        raise ValueError("--design-map: needs the energy constraint on every track (a quantile of W/(E+ + |E-|) "
+                         "is not affine in eta, mu and does not reduce to one ratio)")
+    for name, v in (("eta", etas), ("mu", mus)):
         if v.size == 0 or not np.all(np.isfinite(v)) or v.min() < 0 or v.max() >= 1.0:
             raise ValueError(f"--design-map: {name} values must lie in [0, 1), got {v.min():g}..{v.max():g}")
     if problem.actuator_model != "ideal" and etas.size > 1:
@@ -208,7 +218,7 @@ def continuation_map(problem: CoDesignProblem, etas, mus, *, nodes: int = 17, to
             return MapNode(s, eta, mu, np.nan, np.nan, np.full(problem.space.size, np.nan), {}, np.nan, (), (),
                            0, np.nan, role)
         r = best
-        slope = float(np.dot(r.multipliers, _dc_ds(problem, r.x, s, 0.0, path_d)))
+        slope = float(np.dot(r.multipliers, _dc_ds(problem, r.x, s, at, path_d)))
         w = [i for i, n in enumerate(r.constraint_names) if n.startswith("W[")]
         nd = MapNode(float(s), float(eta), float(mu), r.objective, slope, np.asarray(r.x), r.design,
                      float(np.sum(r.multipliers[w])), tuple(r.active), tuple(r.at_bounds), r.iterations,

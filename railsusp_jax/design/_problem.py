@@ -39,12 +39,27 @@ from ..metrics import (DEFAULT_SUBSTEPS, RIDE_KEYS, actuator_duty, electrical_en
 from ..model import VehicleParams, active_plant
 from ..simulate import simulate
 from ..track import Track
-from ._space import DesignSpace, parse_vary
+from ._space import DesignSpace
 
 ACTUATOR_MODELS = ("ideal", "eq17", "electromechanical")
 ENERGY_SCALE_J = 10.0
 #: the quantile constraint's scale: w = W / (E+ + |E-|) of 0.01 counts as 1 (as 10 J does for W)
 ENERGY_QUANTILE_SCALE = 100.0
+
+
+def energy_quantile(spec: str) -> float | None:
+    """'all' -> None, 'quantile:Q' -> Q (0.5 <= Q < 1); anything else is refused naming the option."""
+    if spec == "all":
+        return None
+    kind, _, q = str(spec).partition(":")
+    try:
+        ok = kind == "quantile" and 0.5 <= float(q) < 1.0
+    except ValueError:
+        ok = False
+    if not ok:
+        raise ValueError(f"energy_constraint (--ensemble-constraint) {spec!r}: expected 'all' or 'quantile:Q' "
+                         "with 0.5 <= Q < 1")
+    return float(q)
 
 
 def _normal_quantile(q: float) -> float:
@@ -89,8 +104,68 @@ def parse_objective(spec: str) -> tuple:
     return tuple(out)
 
 
+class CompiledProblem:
+    """What the scipy driver needs of a co-design problem, shared by :class:`CoDesignProblem` and
+    :class:`~railsusp_jax.design.SpectralProblem`: ``(objective, c)``, the two as one vector, its
+    forward-mode Jacobian, and the three as compiled programs (disk-cached from the CLI) that take
+    the problem's arrays as arguments and the rest as a static skeleton. A subclass (a frozen
+    dataclass with ``eta``, ``mu``, ``budget``) provides ``measures``, ``from_measures``, ``parts``
+    and ``from_parts``; :func:`compiled_programs` makes its programs."""
+
+    _PROGRAMS: tuple = ()  #: (vector, jacobian, measures) programs of the subclass
+
+    def replace(self, **changes):
+        return dataclasses.replace(self, **changes)
+
+    def _defaults(self, eta, mu, budget):
+        return (self.eta if eta is None else eta, self.mu if mu is None else mu,
+                self.budget if budget is None else budget)
+
+    def evaluate(self, x, eta=None, mu=None, budget=None, forward_mode=False):
+        """(objective, constraints) - pure, jit/vmap/grad-able in every argument."""
+        return self.from_measures(self.measures(x, eta, mu, forward_mode), budget)
+
+    def vector(self, x, eta=None, mu=None, budget=None, forward_mode=False):
+        """[objective, c...] as one vector."""
+        f, c = self.evaluate(x, eta, mu, budget, forward_mode)
+        return jnp.concatenate([f[None], c])
+
+    def jacobian(self, x, eta=None, mu=None, budget=None):
+        """(vector, d vector / d x) by forward mode: one pass per design variable."""
+        fun = lambda z: self.vector(z, eta, mu, budget, forward_mode=True)  # noqa: E731
+        v, jvp = jax.linearize(fun, x)
+        return v, jax.vmap(jvp, out_axes=1)(jnp.eye(x.shape[0]))
+
+    def compiled_vector(self, x, eta=None, mu=None, budget=None):
+        """:meth:`vector` as one compiled program."""
+        dyn, shape = self.parts()
+        return self._PROGRAMS[0](dyn, jnp.asarray(x, dtype=jnp.float64), *self._defaults(eta, mu, budget),
+                                 shape=shape)
+
+    def compiled_jacobian(self, x, eta=None, mu=None, budget=None):
+        """:meth:`jacobian` (value and Jacobian of [objective, c]) as one compiled program."""
+        dyn, shape = self.parts()
+        return self._PROGRAMS[1](dyn, jnp.asarray(x, dtype=jnp.float64), *self._defaults(eta, mu, budget),
+                                 shape=shape)
+
+    def compiled_measures(self, x, eta=None, mu=None):
+        dyn, shape = self.parts()
+        eta, mu, _ = self._defaults(eta, mu, None)
+        return self._PROGRAMS[2](dyn, jnp.asarray(x, dtype=jnp.float64), eta, mu, shape=shape)
+
+
+def compiled_programs(cls, prefix: str) -> tuple:
+    """The (vector, jacobian, measures) :class:`Program` s of a :class:`CompiledProblem` subclass."""
+    return (Program(f"{prefix}_vector", lambda dyn, x, eta, mu, budget, *, shape:
+                    cls.from_parts(dyn, shape).vector(x, eta, mu, budget)),
+            Program(f"{prefix}_jacobian", lambda dyn, x, eta, mu, budget, *, shape:
+                    cls.from_parts(dyn, shape).jacobian(x, eta, mu, budget)),
+            Program(f"{prefix}_measures", lambda dyn, x, eta, mu, *, shape:
+                    cls.from_parts(dyn, shape).measures(x, eta, mu)))
+
+
 @dataclasses.dataclass(frozen=True)
-class CoDesignProblem:
+class CoDesignProblem(CompiledProblem):
     """Best ride subject to W <= budget, strokes, motor limits and stability, on every track.
 
     ``space``: a :class:`DesignSpace` or the names of the free variables ("rho13,rho4,k_t");
@@ -120,9 +195,7 @@ class CoDesignProblem:
 
     @property
     def energy_quantile(self) -> float | None:
-        if self.energy_constraint == "all":
-            return None
-        return float(self.energy_constraint.partition(":")[2])
+        return energy_quantile(self.energy_constraint)
 
     def __post_init__(self):
         tracks = (self.tracks,) if hasattr(self.tracks, "lateral") else tuple(self.tracks)
@@ -131,9 +204,7 @@ class CoDesignProblem:
             return
         if self.p is None:
             object.__setattr__(self, "p", VehicleParams())
-        if not isinstance(self.space, DesignSpace):
-            names = parse_vary(self.space) if isinstance(self.space, str) else tuple(self.space)
-            object.__setattr__(self, "space", DesignSpace.create(names))
+        object.__setattr__(self, "space", DesignSpace.from_spec(self.space))
         if isinstance(self.objective, str):
             object.__setattr__(self, "objective", parse_objective(self.objective))
         if self.actuator_model not in ACTUATOR_MODELS:
@@ -143,15 +214,8 @@ class CoDesignProblem:
                 raise ValueError(f"objective term {k!r}: expected ride indices from {RIDE_KEYS}")
         if not self.tracks:
             raise ValueError("the problem needs at least one track")
-        ec = self.energy_constraint
-        if ec != "all":
-            kind, _, q = ec.partition(":")
-            try:
-                ok = kind == "quantile" and 0.5 <= float(q) < 1.0
-            except ValueError:
-                ok = False
-            if not ok:
-                raise ValueError(f"energy constraint {ec!r}: expected 'all' or 'quantile:Q' with 0.5 <= Q < 1")
+        ec = energy_quantile(self.energy_constraint)
+        if ec is not None:
             if float(self.budget) != 0.0:
                 raise ValueError("a quantile energy constraint needs the budget 0 (it bounds W / (E+ + |E-|))")
             if len(self.tracks) < 3:
@@ -169,9 +233,6 @@ class CoDesignProblem:
                                                  for n in self.space.names):
             raise ValueError("the eq17 actuator model has only c_eq as actuator parameter")
 
-    def replace(self, **changes) -> "CoDesignProblem":
-        return dataclasses.replace(self, **changes)
-
     # ------------------------------------------------------------------ compiled entry points
     def parts(self):
         """(arrays, shape): the pytree part (tracks, vehicle, actuator) and the hashable rest, so that a
@@ -184,25 +245,6 @@ class CoDesignProblem:
     def from_parts(arrays, shape: "CoDesignProblem") -> "CoDesignProblem":
         tracks, p, act = arrays
         return dataclasses.replace(shape, tracks=tracks, p=p, space=dataclasses.replace(shape.space, actuator=act))
-
-    def compiled_vector(self, x, eta=None, mu=None, budget=None):
-        """:meth:`vector` as one compiled program (disk-cached from the CLI)."""
-        dyn, shape = self.parts()
-        return _VECTOR(dyn, jnp.asarray(x, dtype=jnp.float64), *self._defaults(eta, mu, budget), shape=shape)
-
-    def compiled_jacobian(self, x, eta=None, mu=None, budget=None):
-        """:meth:`jacobian` (value and Jacobian of [objective, c]) as one compiled program."""
-        dyn, shape = self.parts()
-        return _JACOBIAN(dyn, jnp.asarray(x, dtype=jnp.float64), *self._defaults(eta, mu, budget), shape=shape)
-
-    def compiled_measures(self, x, eta=None, mu=None):
-        dyn, shape = self.parts()
-        eta, mu, _ = self._defaults(eta, mu, None)
-        return _MEASURES(dyn, jnp.asarray(x, dtype=jnp.float64), eta, mu, shape=shape)
-
-    def _defaults(self, eta, mu, budget):
-        return (self.eta if eta is None else eta, self.mu if mu is None else mu,
-                self.budget if budget is None else budget)
 
     @property
     def track_names(self) -> list[str]:
@@ -307,21 +349,6 @@ class CoDesignProblem:
             cs.append(((L.min_damping_ratio - m["min_damping"]) * 100.0)[None])
         return obj, jnp.concatenate(cs)
 
-    def evaluate(self, x, eta=None, mu=None, budget=None, forward_mode=False):
-        """(objective, constraints) - pure, jit/vmap/grad-able in every argument."""
-        return self.from_measures(self.measures(x, eta, mu, forward_mode), budget)
-
-    def vector(self, x, eta=None, mu=None, budget=None, forward_mode=False):
-        """[objective, c...] as one vector."""
-        f, c = self.evaluate(x, eta, mu, budget, forward_mode)
-        return jnp.concatenate([f[None], c])
-
-    def jacobian(self, x, eta=None, mu=None, budget=None):
-        """(vector, d vector / d x) by forward mode: one pass per design variable."""
-        fun = lambda z: self.vector(z, eta, mu, budget, forward_mode=True)  # noqa: E731
-        v, jvp = jax.linearize(fun, x)
-        return v, jax.vmap(jvp, out_axes=1)(jnp.eye(x.shape[0]))
-
     def report(self, x, eta=None, mu=None, budget=None, measures=None) -> dict:
         """JSON-ready per-track values in the paper's units."""
         m = self.compiled_measures(x, eta, mu) if measures is None else measures
@@ -342,11 +369,7 @@ class CoDesignProblem:
                 "min_damping_ratio": float(m["min_damping"])}
 
 
-_VECTOR = Program("codesign_vector", lambda dyn, x, eta, mu, budget, *, shape:
-                  CoDesignProblem.from_parts(dyn, shape).vector(x, eta, mu, budget))
-_JACOBIAN = Program("codesign_jacobian", lambda dyn, x, eta, mu, budget, *, shape:
-                    CoDesignProblem.from_parts(dyn, shape).jacobian(x, eta, mu, budget))
-_MEASURES = Program("codesign_measures", lambda dyn, x, eta, mu, *, shape: CoDesignProblem.from_parts(dyn, shape).measures(x, eta, mu))
+CoDesignProblem._PROGRAMS = compiled_programs(CoDesignProblem, "codesign")
 
 #: the name used before the library redesign
 Problem = CoDesignProblem

@@ -133,6 +133,15 @@ class DesignSpace:
                    bounds=tuple(tuple(float(b) for b in bounds[nm]) for nm in names), tie_back_emf=tie_back_emf,
                    gauge=gauge)
 
+    @classmethod
+    def from_spec(cls, vary, actuator: ActuatorParams | None = None, bounds=None) -> "DesignSpace":
+        """A DesignSpace as given, or one built from ``--vary``-style names ("rho,k_t" or a sequence) and
+        ``--bounds``-style bounds ("k_t=0.1:1" or a dict)."""
+        if isinstance(vary, DesignSpace):
+            return vary
+        names = parse_vary(vary) if isinstance(vary, str) else tuple(vary)
+        return cls.create(names, actuator=actuator, bounds=parse_bounds(bounds) if isinstance(bounds, str) else bounds)
+
     @property
     def size(self) -> int:
         return len(self.names)

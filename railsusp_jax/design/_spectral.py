@@ -13,6 +13,7 @@ expected objective subject to
 * the closed-loop spectral abscissa <= -margin,
 
 with the same interface as :class:`~railsusp_jax.design.CoDesignProblem` for the scipy driver
+(:class:`~railsusp_jax.design.CompiledProblem`)
 (ideal actuator, eq 14 with eta, mu). The time-domain check of its design on realisations of the
 same class is :func:`railsusp_jax.studies.run_spectral_design`.
 """
@@ -24,18 +25,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._programs import Program
 from ..control import close_loop, lqr_design
 from ..metrics import RIDE_KEYS, expected_energy_rate, spectral_ride, stability_measures
 from ..metrics import frequency
 from ..model import VehicleParams, active_plant
 from ..track import PSD_NAMES
-from ._problem import ENERGY_QUANTILE_SCALE, Limits, parse_objective
-from ._space import DesignSpace, parse_vary
+from ._problem import ENERGY_QUANTILE_SCALE, CompiledProblem, Limits, compiled_programs, parse_objective
+from ._space import DesignSpace
 
 
 @dataclasses.dataclass(frozen=True)
-class SpectralProblem:
+class SpectralProblem(CompiledProblem):
     """Best expected ride for a track PSD at E[W] <= 0 (ideal actuator); see the module."""
 
     psd: str = "german-low"
@@ -55,9 +55,7 @@ class SpectralProblem:
     substeps = 0
 
     def __post_init__(self):
-        if not isinstance(self.space, DesignSpace):
-            names = parse_vary(self.space) if isinstance(self.space, str) else tuple(self.space)
-            object.__setattr__(self, "space", DesignSpace.create(names))
+        object.__setattr__(self, "space", DesignSpace.from_spec(self.space))
         if isinstance(self.objective, str):
             object.__setattr__(self, "objective", parse_objective(self.objective))
         if self.psd not in PSD_NAMES:
@@ -79,9 +77,6 @@ class SpectralProblem:
             St = np.asarray(frequency.track_psd_time(self.psd, om, V, self.rms_mm, self.band_m))
         self.__dict__["_spectrum_np"] = (om, St)
 
-    def replace(self, **changes) -> "SpectralProblem":
-        return dataclasses.replace(self, **changes)
-
     tracks = ()
 
     @property
@@ -91,10 +86,6 @@ class SpectralProblem:
     def constraint_names(self) -> list[str]:
         t = self.track_names[0]
         return [f"W_ratio[{t}]", f"secondary_stroke[{t}]", f"primary_deflection[{t}]", "stability"]
-
-    def _defaults(self, eta, mu, budget):
-        return (self.eta if eta is None else eta, self.mu if mu is None else mu,
-                self.budget if budget is None else budget)
 
     def _spectrum(self):
         """(omega, S(omega / V) / V) as constants, computed once outside any trace."""
@@ -127,18 +118,8 @@ class SpectralProblem:
                        (m["abscissa"] + L.stability_margin) * 10.0])
         return obj, c
 
-    def vector(self, x, eta=None, mu=None, budget=None, forward_mode=False):
-        f, c = self.from_measures(self.measures(x, eta, mu, forward_mode), budget)
-        return jnp.concatenate([f[None], c])
-
-    def jacobian(self, x, eta=None, mu=None, budget=None):
-        fun = lambda z: self.vector(z, eta, mu, budget, forward_mode=True)  # noqa: E731
-        v, jvp = jax.linearize(fun, x)
-        return v, jax.vmap(jvp, out_axes=1)(jnp.eye(x.shape[0]))
-
-    # the scipy driver's entry points: compiled programs (disk-cached from the CLI) taking the
-    # problem's arrays (vehicle, spectrum) as arguments and the rest as a static skeleton
     def parts(self):
+        """(arrays, shape): the vehicle, actuator and spectrum, and the hashable rest (no __post_init__)."""
         shape = object.__new__(SpectralProblem)
         shape.__dict__.update({f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
         shape.__dict__.update(p=None, space=dataclasses.replace(self.space, actuator=None), _spectrum_np=None)
@@ -152,26 +133,6 @@ class SpectralProblem:
         out.__dict__.update(p=p, space=dataclasses.replace(shape.space, actuator=act), _spectrum_np=spectrum)
         return out
 
-    def __hash__(self):
-        return hash(tuple((f.name, getattr(self, f.name)) for f in dataclasses.fields(self)))
-
-    def __eq__(self, other):
-        return type(other) is SpectralProblem and all(
-            getattr(self, f.name) == getattr(other, f.name) for f in dataclasses.fields(self))
-
-    def compiled_vector(self, x, eta=None, mu=None, budget=None):
-        dyn, shape = self.parts()
-        return _VECTOR(dyn, jnp.asarray(x, dtype=jnp.float64), *self._defaults(eta, mu, budget), shape=shape)
-
-    def compiled_jacobian(self, x, eta=None, mu=None, budget=None):
-        dyn, shape = self.parts()
-        return _JACOBIAN(dyn, jnp.asarray(x, dtype=jnp.float64), *self._defaults(eta, mu, budget), shape=shape)
-
-    def compiled_measures(self, x, eta=None, mu=None):
-        dyn, shape = self.parts()
-        eta, mu, _ = self._defaults(eta, mu, None)
-        return _MEASURES(dyn, jnp.asarray(x, dtype=jnp.float64), eta, mu, shape=shape)
-
     def report(self, x, eta=None, mu=None) -> dict:
         m = self.compiled_measures(x, eta, mu)
         return {"ride": {k: float(m[k]) * 1e3 for k in RIDE_KEYS}, "W_rate_W": float(m["W_rate"]),
@@ -182,9 +143,4 @@ class SpectralProblem:
                 "spectral_abscissa": float(m["abscissa"])}
 
 
-_VECTOR = Program("spectral_vector", lambda dyn, x, eta, mu, budget, *, shape:
-                  SpectralProblem.from_parts(dyn, shape).vector(x, eta, mu, budget))
-_JACOBIAN = Program("spectral_jacobian", lambda dyn, x, eta, mu, budget, *, shape:
-                    SpectralProblem.from_parts(dyn, shape).jacobian(x, eta, mu, budget))
-_MEASURES = Program("spectral_measures", lambda dyn, x, eta, mu, *, shape:
-                    SpectralProblem.from_parts(dyn, shape).measures(x, eta, mu))
+SpectralProblem._PROGRAMS = compiled_programs(SpectralProblem, "spectral")

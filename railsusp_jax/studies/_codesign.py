@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..design import LEGACY_KEYS, METHODS, CoDesignProblem, DesignSpace, Limits, optimize, parse_bounds, parse_objective, parse_vary
+from ..design import LEGACY_KEYS, METHODS, CoDesignProblem, DesignSpace, Limits, optimize
 from ..metrics import RIDE_KEYS
 from ..model import VehicleParams
 from ..track import BUNDLED
@@ -57,9 +57,7 @@ def run(tracks, p: VehicleParams | None = None, actuator_model="ideal", eta=0.35
     if resume and out is None:
         raise ValueError("--resume needs --out (the folder holding checkpoint.json)")
     p = VehicleParams() if p is None else p
-    names = parse_vary(vary) if isinstance(vary, str) else tuple(vary)
-    space = DesignSpace.create(names, actuator=actuator, bounds=parse_bounds(bounds) if isinstance(bounds, str)
-                               else bounds)
+    space = DesignSpace.from_spec(vary, actuator, bounds)
     problem = CoDesignProblem(tuple(tracks), p, space, actuator_model=actuator_model, objective=objective,
                               limits=limits or Limits(), eta=eta, mu=mu, budget=budget)
     checkpoint = None if out is None else Path(out) / "checkpoint.json"

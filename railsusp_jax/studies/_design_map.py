@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..design import CoDesignProblem, DesignSpace, Limits, continuation_map, parse_bounds, parse_vary, solve
-from ..design import OptimizationError, work_ratio_bound
+from ..design import CoDesignProblem, DesignSpace, Limits, continuation_map, solve
+from ..design import ENERGY_SCALE_J, OptimizationError, endpoint_vectors, work_ratio_bound
 from ..model import VehicleParams
 from ._report import SYNTHETIC_NOTE, finite_or_none, save_figure, save_json, write_csv
 
@@ -49,16 +49,15 @@ def parse_axis(spec: str) -> tuple[str, np.ndarray]:
 
 def _ko_work_ratio(problem: CoDesignProblem):
     """A+/A- (ideal) or E+/E- (electromechanical, eq17) of the paper's design on each track."""
-    x0 = problem.space.x0()
     iw = [i for i, n in enumerate(problem.constraint_names()) if n.startswith("W[")]
     if problem.actuator_model == "ideal":  # W = A+ - A- + eta (A+ + A-) at mu = 0
-        w0 = np.asarray(problem.compiled_vector(x0, 0.0, 0.0, 0.0))[1:][iw] * 10.0
-        w1 = np.asarray(problem.compiled_vector(x0, 1.0, 0.0, 0.0))[1:][iw] * 10.0
+        w0, w1 = (v[1:][iw] * ENERGY_SCALE_J for v in endpoint_vectors(problem, problem.space.x0(), "eta",
+                                                                          {"eta": 0.0, "mu": 0.0}))
         ap = w1 / 2.0
         return ap / (ap - w0)
-    w0 = np.asarray(problem.compiled_vector(x0, problem.eta, 0.0, 0.0))[1:][iw] * 10.0  # E+ - E-
-    w1 = np.asarray(problem.compiled_vector(x0, problem.eta, 1.0, 0.0))[1:][iw] * 10.0  # E+
-    return w1 / (w1 - w0)
+    w0, w1 = (v[1:][iw] * ENERGY_SCALE_J for v in endpoint_vectors(problem, problem.space.x0(), "mu",
+                                                                      {"eta": problem.eta, "mu": 0.0}))
+    return w1 / (w1 - w0)  # E+ / E- from W(mu=0) = E+ - E-, W(mu=1) = E+
 
 
 def run_design_map(tracks, p: VehicleParams | None = None, *, actuator_model="ideal", eta=0.35, mu=0.0,
@@ -76,9 +75,7 @@ def run_design_map(tracks, p: VehicleParams | None = None, *, actuator_model="id
         grid[name] = vals
     if out is not None and not force and (Path(out) / "design_map.json").exists():
         raise ValueError(f"{out}: holds a design map (design_map.json); --force overwrites it")
-    names = parse_vary(vary) if isinstance(vary, str) else tuple(vary)
-    space = DesignSpace.create(names, actuator=actuator,
-                               bounds=parse_bounds(bounds) if isinstance(bounds, str) else bounds)
+    space = DesignSpace.from_spec(vary, actuator, bounds)
     problem = CoDesignProblem(tuple(tracks), p, space, actuator_model=actuator_model, objective=objective,
                               limits=limits or Limits(), eta=eta, mu=mu, budget=0.0)
     if actuator_model != "ideal" and any(s.strip().startswith("eta") for s in axes):
@@ -175,9 +172,8 @@ def plot_map(res: dict, m, path) -> None:
         fig.colorbar(cs, label=f"best {_label(res)} at W <= 0 (mm/s$^2$)")
         if m.axis == "r":
             rr = work_ratio_bound(m.etas[:, None], m.mus[None, :])
-            b = ax.contour(M, E, rr, levels=[ko], colors="r", linewidths=2, linestyles="--")
+            ax.contour(M, E, rr, levels=[ko], colors="r", linewidths=2, linestyles="--")
             ax.plot([], [], "r--", lw=2, label=f"paper K_o self-powered below/left (A+/A- = {ko:.3f})")
-            del b
         ax.set_xlabel("mu, storage loss (%)")
         ax.set_ylabel("eta, actuator loss (%)")
         ax.legend(loc="upper right", fontsize=8)

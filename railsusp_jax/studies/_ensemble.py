@@ -1,4 +1,5 @@
-"""Robust self-powered design over a track class: ``railsusp optimize --ensemble PSD:realisations=N:length=L``.
+"""Robust self-powered design over a track class (``railsusp optimize --ensemble PSD:realisations=N:length=L``)
+and the spectral-mode design checked on such a class (``--domain spectral``).
 
 A track class is a PSD with a wavelength band, an RMS level and a length; its realisations are the
 seeded Gaussian tracks of :func:`railsusp_jax.track.synthesize_track` (seeds 0..N-1 for training,
@@ -18,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..design import CoDesignProblem, DesignSpace, Limits, SpectralProblem, parse_bounds, parse_vary, solve
+from ..design import CoDesignProblem, DesignSpace, Limits, SpectralProblem, energy_quantile, solve
 from ..model import VehicleParams
 from ..track import PSD_NAMES, synthesize_track
 from ._report import md_table, save_json, write_csv
@@ -98,7 +99,7 @@ def parse_ensemble(spec: str) -> TrackClass:
     return TrackClass(psd, **kw)
 
 
-def _stats(m, tracks, passive=None) -> dict:
+def _stats(m, tracks) -> dict:
     W = np.asarray(m["W"])
     y = np.asarray(m["yca"]) * 1e3
     return {"self_powered_share": float(np.mean(W <= 0.0)), "self_powered": int(np.sum(W <= 0.0)),
@@ -117,9 +118,9 @@ def run_ensemble(track_class: TrackClass, p: VehicleParams | None = None, *, eta
         raise ValueError(f"{out}: holds an ensemble design (ensemble.json); --force overwrites it")
     if validation < 1:
         raise ValueError(f"--validate-realisations: at least 1, got {validation}")
+    energy_quantile(constraint)  # refuse a bad --ensemble-constraint before any work
     say = progress or (lambda s: None)
-    names = parse_vary(vary) if isinstance(vary, str) else tuple(vary)
-    space = DesignSpace.create(names, bounds=parse_bounds(bounds) if isinstance(bounds, str) else bounds)
+    space = DesignSpace.from_spec(vary, bounds=bounds)
     t0 = time.time()
     say(f"ensemble: {track_class.realisations} + {validation} realisations of {track_class.psd}, "
         f"{track_class.length_m:g} m each (synthetic)")
@@ -197,8 +198,7 @@ def run_spectral_design(psd="german-low", p: VehicleParams | None = None, *, rms
     if out is not None and not force and (Path(out) / "spectral_design.json").exists():
         raise ValueError(f"{out}: holds a spectral design (spectral_design.json); --force overwrites it")
     say = progress or (lambda s: None)
-    names = parse_vary(vary) if isinstance(vary, str) else tuple(vary)
-    space = DesignSpace.create(names, bounds=parse_bounds(bounds) if isinstance(bounds, str) else bounds)
+    space = DesignSpace.from_spec(vary, bounds=bounds)
     sp = SpectralProblem(psd, tuple(band_m), rms_mm, p, space, objective, eta=eta, mu=mu, points=points)
     t0 = time.time()
     r = solve(sp, eta, mu, 0.0, maxiter=maxiter)

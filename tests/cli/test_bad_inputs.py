@@ -57,6 +57,16 @@ def one_line_error(err: str) -> str:
     (["optimize", "--tracks", "section1", "--design-map", "mu=0:0.5:5", "--check-points", "-1"], "--check-points"),
     (["optimize", "--tracks", "section1", "--actuator", "electromechanical", "--vary", "rho4,k_t",
       "--design-map", "eta=0.1:0.3:3"], "eta"),
+    (["optimize", "--ensemble", "german-low:realisations=1:length=100"], "--ensemble"),
+    (["optimize", "--ensemble", "nosuch:realisations=4:length=100"], "--ensemble"),
+    (["optimize", "--ensemble", "german-low:realisations=4:length=100", "--ensemble-constraint", "quantile:2"],
+     "--ensemble-constraint"),
+    (["optimize", "--ensemble", "german-low:realisations=4:length=100", "--validate-realisations", "0"],
+     "--validate-realisations"),
+    (["optimize", "--domain", "spectral", "--psd", "nosuch"], "--psd"),
+    (["optimize", "--domain", "spectral", "--band", "80:3"], "--band"),
+    (["optimize", "--domain", "spectral", "--points", "10"], "--points"),
+    (["optimize", "--domain", "spectral", "--actuator", "electromechanical"], "spectral"),
 ])
 def test_bad_values_exit_2_naming_the_input(capsys, args, needle):
     rc, out, err = run(capsys, *args)
