@@ -186,8 +186,10 @@ def plot_map(res: dict, m, path) -> None:
         inside = [(min(xs) <= v <= max(xs)) for v in nx]
         ax.plot([v for v, k in zip(nx, inside) if k], [n.objective for n, k in zip(nodes, inside) if k], "o",
                 ms=4, label="continuation nodes (SLSQP solves)")
-        if m.axis == "1-mu":
+        if m.axis == "1-mu" and 1 - ko >= 0:
             ax.axvline(100 * (1 - ko), color="r", ls="--", label="paper design self-powered left of here")
+        elif m.axis == "1-mu":  # E+/E- > 1: no storage loss makes the paper's design self-powered
+            ax.plot([], [], " ", label=f"paper design self-powered at no mu >= 0 (E+/E- = {ko:.3f})")
         ax.set_xlabel("mu, storage loss (%)" if len(m.mus) > 1 else "eta, actuator loss (%)")
         ax.set_ylabel(f"best {_label(res)} at W <= 0 (mm/s$^2$)")
         ax.legend(fontsize=8)

@@ -56,3 +56,15 @@ def test_slope_is_the_energy_multiplier_times_dc_dr(problem, dmap):
 def test_design_map_refuses_a_nonzero_budget(problem):
     with pytest.raises(ValueError, match="budget"):
         continuation_map(problem.replace(budget=1.0), [0.2], [0.1])
+
+
+def test_eq17_map_runs_along_one_minus_mu(problem):
+    """eq (17) energy W = E+ - (1 - mu) E-: the map's path is s = 1 - mu (eta plays no part)."""
+    p17 = problem.replace(actuator_model="eq17", space=DesignSpace.create(("rho1", "rho2", "rho3", "rho4", "c_eq")))
+    m = continuation_map(p17, [0.35], np.linspace(0.0, 0.3, 4), nodes=3)
+    assert m.axis == "1-mu" and m.s == pytest.approx(1.0 - m.mus[None, :])
+    r = optimize(p17, mu=m.mus[2])
+    assert m.objective[0, 2] == pytest.approx(r.objective, rel=1e-4)
+    assert np.all(np.diff(m.objective[0]) >= -1e-9 * np.abs(m.objective[0, 1:]))  # more loss, no better ride
+    with pytest.raises(ValueError, match="eta"):
+        continuation_map(p17, [0.2, 0.3], [0.1])
