@@ -236,8 +236,15 @@ def run(out_dir, quick=False, progress=print):
               f"{ens_class.band_m[0]:g}-{ens_class.band_m[1]:g} m; W <= 0 on every realisation, one vmapped batch), "
               f"checked on {n_val} fresh realisations the optimiser never saw:\n")
     md.append(robustness_table(ens))
+    v = ens["validation"]
     md.append(f"\nA design tuned to W = 0 on one realisation has no margin on the next (the work ratio A+/A- of a "
-              f"{ens_class.length_m:g} m realisation scatters); the ensemble design buys the margin with ride.")
+              f"{ens_class.length_m:g} m realisation scatters); the ensemble design buys the margin with ride. "
+              f"The paper's K_o, tuned by hand with margin, is self-powered on {v['paper_K_o']['self_powered']} of "
+              f"these {n_val} at {v['paper_K_o']['ride_cost_over_single_pct']:+.1f} % ride (the ensemble design: "
+              f"{v['ensemble']['self_powered']}, {v['ensemble']['ride_cost_over_single_pct']:+.1f} %)"
+              + (f", but on the training realisations it spends up to {ens['training']['paper_K_o']['worst_W_J']:+.2f} J: "
+                 "the ensemble design is the best ride that is self-powered on all of them."
+                 if ens["training"]["paper_K_o"]["self_powered"] < ens_class.realisations else "."))
     save_json(out_dir / "optimised.json", data)
     summ = {"section1_improvement_over_Ko_pct": per["section1"]["improvement_over_paper_pct"],
             "em_self_powered_all": em is not None and all(t["W_J"] <= 1e-6 for t in em["per_track"].values())}

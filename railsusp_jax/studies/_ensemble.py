@@ -99,10 +99,16 @@ def parse_ensemble(spec: str) -> TrackClass:
     return TrackClass(psd, **kw)
 
 
+#: W (J) at or below which a run counts as self-powered: the solver's feasibility tolerance (1e-6 of the
+#: normalised constraint W / 10 J), so a design on the constraint (W = +1e-10 J) is not counted as spending
+SELF_POWERED_TOL_J = 1e-5
+
+
 def _stats(m, tracks) -> dict:
     W = np.asarray(m["W"])
     y = np.asarray(m["yca"]) * 1e3
-    return {"self_powered_share": float(np.mean(W <= 0.0)), "self_powered": int(np.sum(W <= 0.0)),
+    ok = W <= SELF_POWERED_TOL_J
+    return {"self_powered_share": float(np.mean(ok)), "self_powered": int(np.sum(ok)),
             "realisations": len(tracks), "worst_W_J": float(W.max()), "mean_W_J": float(W.mean()),
             "W_ratio_mean": float(np.mean(np.asarray(m["W_norm"]))),
             "W_ratio_std": float(np.std(np.asarray(m["W_norm"]), ddof=1)),
