@@ -17,6 +17,8 @@ Rows
    iteration vs one value_and_grad of the objective.
 4. electromechanical co-design on the three tracks (rho13, rho4, k_t, n, r_arm): wall time, KKT.
 5. ``railsusp simulate --track section1 --controller lqr --json`` and ``railsusp modes --json``: cold, warm.
+6. ``railsusp optimize --tracks section1 --vary rho --design-map eta=0.05:0.5:50 mu=0:0.5:50``: cold and
+   warm cache, against one optimisation per grid point (row 3's times x 2500: extrapolated, not run).
 """
 
 from __future__ import annotations
@@ -47,6 +49,8 @@ from railsusp_jax.studies import save_json
 HERE = Path(__file__).resolve().parent
 SWEEP = ["sweep", "rho4=1e-11:1e-10:256", "--track", "section1", "--controller", "lqr", "--json"]
 OPTIMIZE = ["optimize", "--tracks", "section1", "--eta", "0.35", "--mu", "0", "--vary", "rho", "--json"]
+DESIGN_MAP = ["optimize", "--tracks", "section1", "--vary", "rho", "--design-map", "eta=0.05:0.5:50", "mu=0:0.5:50",
+              "--json", "--quiet"]
 EM_CODESIGN = ["optimize", "--tracks", "section1,section2,section3", "--actuator", "electromechanical", "--eta", "0.35",
                "--mu", "0.15", "--vary", "rho13,rho4,k_t,n,r_arm", "--validate", "none", "--json"]
 SIMULATE = ["simulate", "--track", "section1", "--controller", "lqr", "--json"]
@@ -236,6 +240,20 @@ print(json.dumps({"optimize_s": t_opt, "import_s": t_import, "model_s": t_model,
             "jacobian_s": it["jacobian_s"], "value_and_grad_s": it["value_and_grad_s"],
             "per_iteration_s": opt["solver"]["seconds"] / max(n_it, 1),
             "per_iteration_over_value_and_grad": opt["solver"]["seconds"] / max(n_it, 1) / it["value_and_grad_s"]}
+        # 6. design map: 50 x 50 (eta, mu) by continuation vs one optimisation per grid point (extrapolated
+        #    from row 3's per-point times: 2500 of them were not run)
+        map_cache = Path(tempfile.mkdtemp(prefix="railsusp-bench-map-"))
+        map_cold, dm = cli(DESIGN_MAP, map_cache)
+        map_warm, _ = cli(DESIGN_MAP, map_cache)
+        n_pts = len(dm["eta"]) * len(dm["mu"])
+        out["design_map"] = {
+            "grid": [len(dm["eta"]), len(dm["mu"])], "cli_cold_s": map_cold, "cli_warm_s": map_warm,
+            "solves": dm["solves"], "interpolation_error_bound": dm["interpolation_error_bound"],
+            "per_point_optimize_warm_s_x_points": warm * n_pts,
+            "per_point_scipy_fd_s_x_points": (npo["optimize_s"] + npo["import_s"]) * n_pts,
+            "speedup_vs_per_point_optimize_extrapolated": warm * n_pts / map_warm,
+            "speedup_vs_per_point_scipy_fd_extrapolated": (npo["optimize_s"] + npo["import_s"]) * n_pts / map_warm}
+        shutil.rmtree(map_cache, ignore_errors=True)
         # 4. electromechanical co-design
         if not args.skip_codesign:
             t_em, em = cli(EM_CODESIGN, cache)
