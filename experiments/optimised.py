@@ -237,9 +237,12 @@ def run(out_dir, quick=False, progress=print):
               f"checked on {n_val} fresh realisations the optimiser never saw:\n")
     md.append(robustness_table(ens))
     v = ens["validation"]
+    bought = v["ensemble"]["self_powered"] > v["single_realisation"]["self_powered"]
     md.append(f"\nA design tuned to W = 0 on one realisation has no margin on the next (the work ratio A+/A- of a "
-              f"{ens_class.length_m:g} m realisation scatters); the ensemble design buys the margin with ride. "
-              f"The paper's K_o, tuned by hand with margin, is self-powered on {v['paper_K_o']['self_powered']} of "
+              f"{ens_class.length_m:g} m realisation scatters); "
+              + ("the ensemble design buys the margin with ride. " if bought else
+                 "with these few, short realisations the ensemble design gains no margin over it. ")
+              + f"The paper's K_o, tuned by hand with margin, is self-powered on {v['paper_K_o']['self_powered']} of "
               f"these {n_val} at {v['paper_K_o']['ride_cost_over_single_pct']:+.1f} % ride (the ensemble design: "
               f"{v['ensemble']['self_powered']}, {v['ensemble']['ride_cost_over_single_pct']:+.1f} %)"
               + (f", but on the training realisations it spends up to {ens['training']['paper_K_o']['worst_W_J']:+.2f} J: "
