@@ -47,9 +47,39 @@ def _sym(X):
     return 0.5 * (X + X.T)
 
 
-#: Sylvester solves loop over a vmapped batch instead of calling the batched LAPACK kernels
+#: largest relative residual of the eigenvector Lyapunov solve that is accepted (else Bartels-Stewart)
+LYAPUNOV_TOL = 1e-10
+
+
+def _lyapunov_one(A, C):
+    """X with A X + X A' = C, by the eigen-decomposition A = U diag(w) U^-1.
+
+    With Y = U^-1 X U^-T the equation is diagonal, (w_i + w_j) Y_ij = (U^-1 C U^-T)_ij: one
+    ``eig``, one inverse and a few matrix products, ~5x cheaper than ``solve_sylvester`` (whose
+    triangular back-substitution runs as a loop of small solves). One step of iterative
+    refinement on the residual brings it to ~3e-12 relative on the vehicle's closed loops
+    (cond(U) up to ~1e7); a solve whose refined residual exceeds ``LYAPUNOV_TOL`` (a nearly
+    defective A) is redone by the Schur method (``jax.scipy.linalg.solve_sylvester``)."""
+    w, U = jnp.linalg.eig(A)
+    Ui = jnp.linalg.inv(U)
+    D = w[:, None] + w[None, :]
+
+    def apply(Cr):
+        return jnp.real(U @ ((Ui @ Cr @ Ui.T) / D) @ U.T)
+
+    def residual(X):
+        return C - A @ X - X @ A.T
+
+    X = apply(C)
+    X = X + apply(residual(X))
+    scale = jnp.maximum(2.0 * jnp.linalg.norm(A, 1) * jnp.linalg.norm(X, 1), jnp.linalg.norm(C, 1))
+    rel = jnp.linalg.norm(residual(X), 1) / jnp.maximum(scale, 1e-300)
+    return jax.lax.cond(rel <= LYAPUNOV_TOL, lambda: X, lambda: jax.scipy.linalg.solve_sylvester(A, A.T, C))
+
+
+#: Lyapunov solves loop over a vmapped batch instead of calling the batched LAPACK kernels
 #: (which deadlocked inside vmapped while_loops on a 2-core CPU; see railsusp_jax/spectrum.py)
-_solve_sylvester = jax.custom_batching.sequential_vmap(jax.scipy.linalg.solve_sylvester)
+_lyapunov = jax.custom_batching.sequential_vmap(_lyapunov_one)
 
 
 def _sign_function(H, max_iter: int = 100, tol: float = 1e-13):
@@ -100,7 +130,7 @@ def _solve_forward(A, B, Q, R, N, refine: int = 3, tol: float = 2e-15):
         K = jnp.linalg.solve(R, B.T @ X + N.T)
         Acl = A - B @ K
         Res = _sym(_residual(A, B, Q, R, N, X))
-        return _sym(X + _solve_sylvester(Acl.T, Acl, -Res))
+        return _sym(X + _lyapunov(Acl.T, -Res))
 
     def rel_residual(X):
         K = jnp.linalg.solve(R, B.T @ X + N.T)
@@ -135,7 +165,7 @@ def _care_bwd(res, Xbar):
     A, B, R, N, X = res
     K = jnp.linalg.solve(R, B.T @ X + N.T)
     Acl = A - B @ K
-    L = _solve_sylvester(Acl, Acl.T, -_sym(Xbar))
+    L = _lyapunov(Acl, -_sym(Xbar))
     L = _sym(L)
     return (2 * X @ L, -2 * X @ L @ K.T, L, K @ L @ K.T, -2 * L @ K.T)
 
@@ -166,7 +196,7 @@ def _care_jvp_rule(primals, tangents):
     K = jnp.linalg.solve(R, B.T @ X + N.T)
     Acl = A - B @ K
     M = (dA.T @ X + X @ dA - X @ dB @ K - K.T @ dB.T @ X - dN @ K - K.T @ dN.T + K.T @ dR @ K + dQ)
-    dX = _solve_sylvester(Acl.T, Acl, -_sym(M))
+    dX = _lyapunov(Acl.T, -_sym(M))
     return X, _sym(dX)
 
 

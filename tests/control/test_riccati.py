@@ -128,6 +128,37 @@ def test_riccati_gradient_matches_central_differences():
         assert abs(fd - an) / abs(an) < 1e-6, name
 
 
+def test_lyapunov_solver_matches_scipy_and_falls_back_when_nearly_defective():
+    """The eigenvector Lyapunov solve (A X + X A' = C) against scipy's Bartels-Stewart, on the
+    vehicle's closed loops (cond of the eigenvectors 1e3..1e7) and on a nearly defective matrix
+    (a Jordan block: its eigenvector matrix is singular, the refined residual ~0.25, so only the
+    Schur method it falls back to can match scipy); batched (vmap) solves equal one-by-one solves."""
+    import railsusp_jax as rs
+    from railsusp_jax.control._riccati import LYAPUNOV_TOL, _lyapunov, _lyapunov_one
+
+    rng = np.random.default_rng(3)
+    mats = []
+    for rho in (K_O_RHO, K_FRUGAL_RHO):
+        A, B, Q, R, N = vehicle_problem(rho)
+        K = np.asarray(lqr(A, B, Q, R, N)[0])
+        mats.append(A - B @ K)
+    mats.append(-np.eye(6) + np.diag(np.full(5, 3.0), 1))  # eigenvalue -1 six-fold, one Jordan block
+    for A in mats:
+        C = rng.standard_normal(A.shape)
+        C = C + C.T
+        ref = sl.solve_continuous_lyapunov(A, C)
+        X = np.asarray(jax.jit(_lyapunov_one)(jnp.asarray(A), jnp.asarray(C)))
+        scale = 2 * np.linalg.norm(A, 1) * np.linalg.norm(X, 1)
+        assert np.linalg.norm(A @ X + X @ A.T - C, 1) / scale < LYAPUNOV_TOL
+        assert np.linalg.norm(X - ref) / np.linalg.norm(ref) < 1e-8
+    A = jnp.asarray(mats[0])
+    Cs = jnp.asarray(rng.standard_normal((3,) + mats[0].shape))
+    Xb = jax.jit(jax.vmap(_lyapunov, in_axes=(None, 0)))(A, Cs)
+    for k in range(3):
+        np.testing.assert_allclose(np.asarray(Xb[k]), np.asarray(_lyapunov_one(A, Cs[k])), rtol=0, atol=1e-12 *
+                                   float(jnp.max(jnp.abs(Xb[k]))))
+
+
 def test_vmap_and_jit_care():
     A, B, Q, R, N = [jnp.asarray(v) for v in vehicle_problem(K_O_RHO)]
     Xb = jax.jit(jax.vmap(care, in_axes=(None, None, None, 0, None)))(A, B, Q, jnp.stack([R, 2 * R]), N)

@@ -28,6 +28,20 @@ def test_wheelset_inputs_delays(params, short_track):
     assert float(dts) == float(dt)
 
 
+def test_uniform_interpolation_equals_numpy_interp():
+    """The index-arithmetic interpolation of the track (uniform grid) equals np.interp with the
+    same end rules (0 before the first sample, the last value after the end), at grid points,
+    between them, at the ends and outside."""
+    from railsusp_jax.simulate._engines import _uniform_interp
+
+    rng = np.random.default_rng(1)
+    s = 0.5 + 0.25 * np.arange(101)
+    y = rng.standard_normal(101)
+    q = np.concatenate([np.linspace(-3.0, 40.0, 5001), s, s - 2.5, s - 0.1, [s[-1], s[0], s[0] - 1e-12, 1e3]])
+    got = np.asarray(_uniform_interp(jnp.asarray(q), s[0], 0.25, jnp.asarray(y)))
+    np.testing.assert_allclose(got, np.interp(q, s, y, left=0.0, right=y[-1]), rtol=0, atol=1e-14)
+
+
 def test_foh_diffrax_lsim_agree(params, short_track):
     sys = passive_system(params)
     w, dt = wheelset_inputs(short_track, params)
