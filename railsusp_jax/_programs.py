@@ -93,8 +93,11 @@ class Program:
     enabled, exported to disk so that later processes skip tracing. ``static`` keyword values
     (hashable: str, int, None, tuples) are compile-time constants."""
 
-    def __init__(self, name: str, fn):
+    def __init__(self, name: str, fn, compiler_options: dict | None = None):
         self.name, self.fn = name, fn
+        #: XLA options of this program (e.g. ``{"xla_backend_optimization_level": 0}``: a program that
+        #: runs for a few dozen calls compiles ~1/3 faster at a small cost per call)
+        self.compiler_options = dict(compiler_options or {})
         self._memo: dict = {}
         self._traced: dict = {}
 
@@ -120,7 +123,7 @@ class Program:
             # differentiation rules, so compose the plain function (jitted once per signature).
             fn = self._traced.get(memo_key)
             if fn is None:
-                fn = self._traced[memo_key] = jax.jit(functools.partial(self.fn, **static))
+                fn = self._traced[memo_key] = jax.jit(functools.partial(self.fn, **static))  # caller's options
             return fn(*args)
         entry = self._memo.get(memo_key)
         if entry is None:
@@ -136,11 +139,11 @@ class Program:
         if path is not None and path.exists():
             try:
                 blob, out_tree, info = pickle.loads(path.read_bytes())
-                return jax.jit(jax.export.deserialize(blob).call), out_tree, info
+                return self._jit(jax.export.deserialize(blob).call), out_tree, info
             except Exception:  # a stale or truncated artefact: rebuild it
                 pass
         box: dict = {}
-        jitted = jax.jit(self._flat_fn(treedef, static, box))
+        jitted = self._jit(self._flat_fn(treedef, static, box))
         if path is None:
             jax.eval_shape(jitted, *leaves)
             return jitted, box["out_tree"], box["info"]
@@ -151,4 +154,7 @@ class Program:
             jax.eval_shape(jitted, *leaves)
             return jitted, box["out_tree"], box["info"]
         atomic_write(path, lambda tmp: Path(tmp).write_bytes(data))
-        return jax.jit(exp.call), box["out_tree"], box["info"]
+        return self._jit(exp.call), box["out_tree"], box["info"]
+
+    def _jit(self, fn):
+        return jax.jit(fn, compiler_options=self.compiler_options) if self.compiler_options else jax.jit(fn)

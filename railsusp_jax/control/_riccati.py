@@ -47,7 +47,7 @@ def _sym(X):
     return 0.5 * (X + X.T)
 
 
-#: largest relative residual of the eigenvector Lyapunov solve that is accepted (else Bartels-Stewart)
+#: largest relative residual of the eigenvector Lyapunov solve that is accepted (else the sign-function iteration)
 LYAPUNOV_TOL = 1e-10
 
 
@@ -59,7 +59,7 @@ def _lyapunov_one(A, C):
     triangular back-substitution runs as a loop of small solves). One step of iterative
     refinement on the residual brings it to ~3e-12 relative on the vehicle's closed loops
     (cond(U) up to ~1e7); a solve whose refined residual exceeds ``LYAPUNOV_TOL`` (a nearly
-    defective A) is redone by the Schur method (``jax.scipy.linalg.solve_sylvester``)."""
+    defective A) is redone by the sign-function iteration (:func:`_lyapunov_sign`)."""
     w, U = jnp.linalg.eig(A)
     Ui = jnp.linalg.inv(U)
     D = w[:, None] + w[None, :]
@@ -74,7 +74,31 @@ def _lyapunov_one(A, C):
     X = X + apply(residual(X))
     scale = jnp.maximum(2.0 * jnp.linalg.norm(A, 1) * jnp.linalg.norm(X, 1), jnp.linalg.norm(C, 1))
     rel = jnp.linalg.norm(residual(X), 1) / jnp.maximum(scale, 1e-300)
-    return jax.lax.cond(rel <= LYAPUNOV_TOL, lambda: X, lambda: jax.scipy.linalg.solve_sylvester(A, A.T, C))
+    return jax.lax.cond(rel <= LYAPUNOV_TOL, lambda: X, lambda: _lyapunov_sign(A, C))
+
+
+def _lyapunov_sign(A, C, max_iter: int = 100, tol: float = 1e-14):
+    """X with A X + X A' = C for a stable A (any, defective too) by the matrix sign function (Roberts):
+    A_k+1 = (A_k / c + c A_k^-1) / 2, C_k+1 = (C_k / c + c A_k^-1 C_k A_k^-T) / 2 with determinant
+    scaling c; A_k -> -I and X = -C_inf / 2. Only LU factorisations: cheap to compile."""
+    n = A.shape[0]
+    I = jnp.eye(n, dtype=A.dtype)
+
+    def cond(state):
+        k, _, _, err = state
+        return (k < max_iter) & (err > tol)
+
+    def body(state):
+        k, Z, Ck, _ = state
+        lu, piv = jax.scipy.linalg.lu_factor(Z)
+        Zi = jax.scipy.linalg.lu_solve((lu, piv), I)
+        c = jnp.exp(jnp.sum(jnp.log(jnp.abs(jnp.diag(lu)))) / n)
+        c = jnp.where(jnp.linalg.norm(Z + I, 1) < 1e-2, 1.0, c)  # no scaling close to convergence
+        Zn = 0.5 * (Z / c + c * Zi)
+        return k + 1, Zn, 0.5 * (Ck / c + c * Zi @ Ck @ Zi.T), jnp.linalg.norm(Zn - Z, 1) / jnp.linalg.norm(Zn, 1)
+
+    _, _, Cf, _ = jax.lax.while_loop(cond, body, (0, A, C, jnp.inf))
+    return -0.5 * Cf
 
 
 #: Lyapunov solves loop over a vmapped batch instead of calling the batched LAPACK kernels

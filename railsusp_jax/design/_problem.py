@@ -113,6 +113,9 @@ class CompiledProblem:
     and ``from_parts``; :func:`compiled_programs` makes its programs."""
 
     _PROGRAMS: tuple = ()  #: (vector, jacobian, measures) programs of the subclass
+    #: take values from the Jacobian program too (one program to compile instead of two: for problems
+    #: whose solves are short next to their compilation)
+    _VALUES_FROM_JACOBIAN: bool = False
 
     def replace(self, **changes):
         return dataclasses.replace(self, **changes)
@@ -138,6 +141,8 @@ class CompiledProblem:
 
     def compiled_vector(self, x, eta=None, mu=None, budget=None):
         """:meth:`vector` as one compiled program."""
+        if self._VALUES_FROM_JACOBIAN:
+            return self.compiled_jacobian(x, eta, mu, budget)[0]
         dyn, shape = self.parts()
         return self._PROGRAMS[0](dyn, jnp.asarray(x, dtype=jnp.float64), *self._defaults(eta, mu, budget),
                                  shape=shape)
@@ -154,14 +159,14 @@ class CompiledProblem:
         return self._PROGRAMS[2](dyn, jnp.asarray(x, dtype=jnp.float64), eta, mu, shape=shape)
 
 
-def compiled_programs(cls, prefix: str) -> tuple:
+def compiled_programs(cls, prefix: str, compiler_options: dict | None = None) -> tuple:
     """The (vector, jacobian, measures) :class:`Program` s of a :class:`CompiledProblem` subclass."""
     return (Program(f"{prefix}_vector", lambda dyn, x, eta, mu, budget, *, shape:
-                    cls.from_parts(dyn, shape).vector(x, eta, mu, budget)),
+                    cls.from_parts(dyn, shape).vector(x, eta, mu, budget), compiler_options),
             Program(f"{prefix}_jacobian", lambda dyn, x, eta, mu, budget, *, shape:
-                    cls.from_parts(dyn, shape).jacobian(x, eta, mu, budget)),
+                    cls.from_parts(dyn, shape).jacobian(x, eta, mu, budget), compiler_options),
             Program(f"{prefix}_measures", lambda dyn, x, eta, mu, *, shape:
-                    cls.from_parts(dyn, shape).measures(x, eta, mu)))
+                    cls.from_parts(dyn, shape).measures(x, eta, mu), compiler_options))
 
 
 @dataclasses.dataclass(frozen=True)

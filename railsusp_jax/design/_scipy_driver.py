@@ -125,7 +125,7 @@ class _Evaluator:
                 self._cache.clear()
             # SLSQP asks for the Jacobian at (almost) every point it evaluates: while that holds, the
             # value and the Jacobian come from one call (the Jacobian pass yields the value anyway)
-            if need_jacobian or self._jacobian_rate > 0.5:
+            if need_jacobian or self._jacobian_rate > 0.5 or self.problem._VALUES_FROM_JACOBIAN:
                 v, J = (np.array(a) for a in self._jac(*args))
                 self.jacobians += 1
             else:

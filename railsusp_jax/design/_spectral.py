@@ -100,8 +100,8 @@ class SpectralProblem(CompiledProblem):
         H = frequency.frequency_response(system, om)
         o = system.outputs
         sd = lambda n: jnp.sqrt(frequency.covariance(H, St, om, o.index(n), o.index(n)))  # noqa: E731
-        out = dict(spectral_ride(system, St, om))
-        fl = expected_energy_rate(system, St, om, eta, mu)
+        out = dict(spectral_ride(system, St, om, H))
+        fl = expected_energy_rate(system, St, om, eta, mu, H)
         out["W_rate"], out["E_plus_rate"], out["E_minus_rate"] = fl.W, fl.E_plus, fl.E_minus
         out["W_norm"] = fl.W / (fl.E_plus - fl.E_minus)
         out["secondary_sigma"] = jnp.maximum(sd("z1"), sd("z2"))
@@ -143,4 +143,8 @@ class SpectralProblem(CompiledProblem):
                 "spectral_abscissa": float(m["abscissa"])}
 
 
-SpectralProblem._PROGRAMS = compiled_programs(SpectralProblem, "spectral")
+#: a spectral optimisation makes ~30 Jacobian calls of ~20 ms: compilation is most of its time, so its
+#: programs are compiled with XLA's backend optimisation off (~1/3 faster to compile, ~20 % slower per
+#: call) and values come from the Jacobian program (one program to compile)
+SpectralProblem._PROGRAMS = compiled_programs(SpectralProblem, "spectral", {"xla_backend_optimization_level": 0})
+SpectralProblem._VALUES_FROM_JACOBIAN = True

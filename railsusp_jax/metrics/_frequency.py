@@ -34,19 +34,98 @@ def omega_grid(V, band_m, n: int = 4000):
     return jnp.geomspace(2 * np.pi * V / lmax, 2 * np.pi * V / lmin, n)
 
 
+#: largest relative residual |(j w I - A) G - E| / |E| of the eigenbasis resolvent that is accepted
+#: (else the frequency response is solved by one LU per frequency)
+RESOLVENT_TOL = 1e-9
+
+
+@jax.custom_batching.sequential_vmap
+def _eig_inv(A):
+    """(eigenvalues, eigenvectors V, V^-1) of a real matrix; looped under vmap (as in stability.py)."""
+    w, V = jnp.linalg.eig(A)
+    return w, V, jnp.linalg.inv(V)
+
+
+def _lu_response(A, E, C, D, omega):
+    n = A.shape[0]
+    G = jax.vmap(lambda w: jnp.linalg.solve(1j * w * jnp.eye(n) - A, E.astype(jnp.complex128)))(omega)
+    return jnp.einsum("pn,wnk->wpk", C, G) + D
+
+
+#: every how many-th frequency the eigenbasis resolvent's residual is checked at
+_RESIDUAL_STRIDE = 8
+
+
+def _diag_apply(L, g, Rt):
+    """[L diag(g_w) Rt]_w for every row g_w of g: (n_omega, p, k) by one matrix product
+    (g @ M with M[i, (p, k)] = L[p, i] Rt[i, k])."""
+    p, k = L.shape[0], Rt.shape[1]
+    M = (L.T[:, :, None] * Rt[:, None, :]).reshape(L.shape[1], p * k)
+    return (g @ M).reshape(g.shape[0], p, k)
+
+
+def _eig_response(A, E, C, D, omega):
+    """C (j w I - A)^-1 E + D (n_omega, p, k) in the eigenbasis A = V diag(lam) V^-1, the resolvent's
+    relative residual (at every ``_RESIDUAL_STRIDE``-th frequency) and the pieces its JVP reuses."""
+    lam, V, Vi = _eig_inv(A)
+    g = 1.0 / (1j * omega[:, None] - lam[None, :])  # (n_omega, n)
+    Et, Ct = Vi @ E, C @ V
+    Hk = _diag_apply(Ct, g, Et) + D
+    ws = omega[::_RESIDUAL_STRIDE]
+    G = _diag_apply(V, g[::_RESIDUAL_STRIDE], Et)  # (j w I - A)^-1 E at the checked frequencies
+    res = 1j * ws[:, None, None] * G - jnp.einsum("nm,wmk->wnk", A, G) - E
+    rel = jnp.max(jnp.abs(res)) / jnp.maximum(jnp.max(jnp.abs(E)), 1e-300)
+    return Hk, rel, (lam, V, Vi, g, Et, Ct)
+
+
+@jax.custom_jvp
+def _resolvent_outputs(A, E, C, D, omega):
+    """C (j w I - A)^-1 E + D for every w (n_omega, p, k): by the eigen-decomposition of A (one ``eig``
+    and products; ~10x cheaper than an LU per frequency and its tangents), or, where the eigenvectors are
+    too ill-conditioned for ``RESOLVENT_TOL`` (a nearly defective A), by an LU per frequency."""
+    Hk, rel, _ = _eig_response(A, E, C, D, omega)
+    return jax.lax.cond(rel <= RESOLVENT_TOL, lambda: Hk, lambda: _lu_response(A, E, C, D, omega))
+
+
+@_resolvent_outputs.defjvp
+def _resolvent_outputs_jvp(primals, tangents):
+    """d[C R E + D] = dC R E + C R dA R E + C R dE + dD with R = (j w I - A)^-1, in the eigenbasis
+    (omega is a constant grid: no tangent)."""
+    A, E, C, D, omega = primals
+    dA, dE, dC, dD, _ = tangents
+    Hk, rel, (lam, V, Vi, g, Et, Ct) = _eig_response(A, E, C, D, omega)
+
+    def tangent():
+        dAt, dEt, dCt = Vi @ dA @ V, Vi @ dE, dC @ V
+        nw, n, k = g.shape[0], Et.shape[0], Et.shape[1]
+        Z = (g[:, :, None] * Et[None]).transpose(1, 0, 2).reshape(n, nw * k)  # diag(g_w) Et, side by side
+        Y = (dAt @ Z).reshape(n, nw, k).transpose(1, 0, 2)  # dAt diag(g_w) Et
+        W = (g[:, :, None] * Y).transpose(1, 0, 2).reshape(n, nw * k)
+        second = (Ct @ W).reshape(Ct.shape[0], nw, k).transpose(1, 0, 2)  # Ct diag(g_w) dAt diag(g_w) Et
+        return _diag_apply(dCt, g, Et) + _diag_apply(Ct, g, dEt) + second + dD
+
+    def tangent_lu():
+        n = A.shape[0]
+        Ec = E.astype(jnp.complex128)
+
+        def one(w):
+            M = 1j * w * jnp.eye(n) - A
+            G = jnp.linalg.solve(M, Ec)
+            return dC @ G + C @ jnp.linalg.solve(M, dA @ G + dE)
+        return jax.vmap(one)(omega) + dD
+
+    ok = rel <= RESOLVENT_TOL
+    out = jax.lax.cond(ok, lambda: Hk, lambda: _lu_response(A, E, C, D, omega))
+    return out, jax.lax.cond(ok, tangent, tangent_lu)
+
+
 def frequency_response(system, omega):
     """H (n_omega, n_out): response of every output to the track y_r, delays included
     (at the system's own speed)."""
-    A, E, C, D = system.A, system.E, system.C, system.D
-    n = A.shape[0]
-    d = system.offsets
-
-    def one(w):
-        G = jnp.linalg.solve(1j * w * jnp.eye(n) - A, E.astype(jnp.complex128))
-        e = jnp.exp(-1j * w * d / system.speed)
-        return (C @ G + D) @ e
-
-    return jax.vmap(one)(omega)
+    omega = jnp.asarray(omega)
+    Hk = _resolvent_outputs(system.A, system.E, system.C, system.D, jax.lax.stop_gradient(omega))
+    e = jnp.exp(-1j * omega[:, None] * system.offsets[None, :] / system.speed)  # (n_omega, k)
+    return jnp.einsum("wpk,wk->wp", Hk, e)
 
 
 def track_psd_time(psd_name: str, omega, V, rms_mm=None, band_m=None):
@@ -63,9 +142,10 @@ def covariance(H, St, omega, i, j):
     return jnp.trapezoid(jnp.real(H[:, i] * jnp.conj(H[:, j])) * St, omega)
 
 
-def spectral_ride(system, St, omega) -> dict:
-    """RMS ride indices (SI) predicted from the PSD."""
-    H = frequency_response(system, omega)
+def spectral_ride(system, St, omega, H=None) -> dict:
+    """RMS ride indices (SI) predicted from the PSD (``H``: the system's frequency response on ``omega``,
+    if already computed)."""
+    H = frequency_response(system, omega) if H is None else H
     o = system.outputs
     sd = {k: jnp.sqrt(covariance(H, St, omega, o.index(n), o.index(n)))
           for k, n in (("yc", "yc_dd"), ("yc1", "yc1_dd"), ("yc2", "yc2_dd"), ("psic", "psic_dd"),
@@ -79,9 +159,10 @@ def expected_abs_product(su, sz, r):
     return (2.0 / jnp.pi) * su * sz * (jnp.sqrt(1 - r**2) + r * jnp.arcsin(r))
 
 
-def expected_energy_rate(system, St, omega, eta, mu) -> EnergyFlows:
-    """Expected E+, E-, W per second (W) of eq (14) under the Gaussian assumption."""
-    H = frequency_response(system, omega)
+def expected_energy_rate(system, St, omega, eta, mu, H=None) -> EnergyFlows:
+    """Expected E+, E-, W per second (W) of eq (14) under the Gaussian assumption (``H`` as in
+    :func:`spectral_ride`)."""
+    H = frequency_response(system, omega) if H is None else H
     o = system.outputs
     Ap = Am = 0.0
     for a in (1, 2):

@@ -132,7 +132,7 @@ def test_lyapunov_solver_matches_scipy_and_falls_back_when_nearly_defective():
     """The eigenvector Lyapunov solve (A X + X A' = C) against scipy's Bartels-Stewart, on the
     vehicle's closed loops (cond of the eigenvectors 1e3..1e7) and on a nearly defective matrix
     (a Jordan block: its eigenvector matrix is singular, the refined residual ~0.25, so only the
-    Schur method it falls back to can match scipy); batched (vmap) solves equal one-by-one solves."""
+    sign-function iteration it falls back to can match scipy); batched (vmap) solves equal one-by-one solves."""
     import railsusp_jax as rs
     from railsusp_jax.control._riccati import LYAPUNOV_TOL, _lyapunov, _lyapunov_one
 

@@ -65,3 +65,45 @@ def test_expected_energy_gradient_wrt_rho(params, grid):
     for k in range(4):
         fd = central_difference(f, K_O_RHO, k)
         assert abs(float(g[k]) - fd) <= 1e-4 * abs(fd), k
+
+
+def _lu_response(A, E, C, D, omega):
+    """The resolvent by one dense solve per frequency (numpy): the oracle of the eigenbasis path."""
+    n = A.shape[0]
+    return np.stack([C @ np.linalg.solve(1j * w * np.eye(n) - A, E) + D for w in omega])
+
+
+def test_eigenbasis_frequency_response_and_its_jvp_match_dense_solves(params):
+    """C (jwI - A)^-1 E + D by the eigen-decomposition equals one dense solve per frequency, and its custom JVP
+    equals a central difference of the dense solves (step study: the difference settles at h ~ 1e-6); on a
+    Jordan block (singular eigenvectors) the LU fallback gives the dense answer too."""
+    from railsusp_jax.metrics._frequency import _resolvent_outputs
+
+    sysm = closed_loop_system(params, design_gain(params, K_O_RHO))
+    A, E, C, D = (np.asarray(v) for v in (sysm.A, sysm.E, sysm.C, sysm.D))
+    om = np.geomspace(1.0, 600.0, 97)
+    H = np.asarray(_resolvent_outputs(*(jnp.asarray(v) for v in (A, E, C, D)), jnp.asarray(om)))
+    ref = _lu_response(A, E, C, D, om)
+    assert np.max(np.abs(H - ref)) <= 1e-10 * np.max(np.abs(ref))
+    rng = np.random.default_rng(4)
+    dA = rng.standard_normal(A.shape) * np.abs(A).max() * 1e-4
+    dC = rng.standard_normal(C.shape) * np.abs(C).max() * 1e-4
+    _, t = jax.jvp(lambda a, c: _resolvent_outputs(a, jnp.asarray(E), c, jnp.asarray(D), jnp.asarray(om)),
+                   (jnp.asarray(A), jnp.asarray(C)), (jnp.asarray(dA), jnp.asarray(dC)))
+    t = np.asarray(t)
+    errs = {}
+    for h in (1e-3, 1e-4, 1e-5, 1e-6):
+        fd = (_lu_response(A + h * dA, E, C + h * dC, D, om) - _lu_response(A - h * dA, E, C - h * dC, D, om)) / (2 * h)
+        errs[h] = np.max(np.abs(fd - t)) / np.max(np.abs(t))
+    assert min(errs.values()) < 1e-7, errs
+    J = -np.eye(5) + np.diag(np.full(4, 3.0), 1)  # one Jordan block: the eigenbasis path fails its residual
+    Ej, Cj, Dj = rng.standard_normal((5, 2)), rng.standard_normal((3, 5)), np.zeros((3, 2))
+    Hj = np.asarray(_resolvent_outputs(*(jnp.asarray(v) for v in (J, Ej, Cj, Dj)), jnp.asarray(om)))
+    refj = _lu_response(J, Ej, Cj, Dj, om)
+    assert np.max(np.abs(Hj - refj)) <= 1e-10 * np.max(np.abs(refj))
+    dJ = rng.standard_normal(J.shape) * 1e-3
+    _, tj = jax.jvp(lambda a: _resolvent_outputs(a, jnp.asarray(Ej), jnp.asarray(Cj), jnp.asarray(Dj), jnp.asarray(om)),
+                    (jnp.asarray(J),), (jnp.asarray(dJ),))
+    h = 1e-6
+    fdj = (_lu_response(J + h * dJ, Ej, Cj, Dj, om) - _lu_response(J - h * dJ, Ej, Cj, Dj, om)) / (2 * h)
+    assert np.max(np.abs(fdj - np.asarray(tj))) <= 1e-6 * np.max(np.abs(fdj))
