@@ -19,6 +19,8 @@ Rows
 5. ``railsusp simulate --track section1 --controller lqr --json`` and ``railsusp modes --json``: cold, warm.
 6. ``railsusp optimize --tracks section1 --vary rho --design-map eta=0.05:0.5:50 mu=0:0.5:50``: cold and
    warm cache, against one optimisation per grid point (row 3's times x 2500: extrapolated, not run).
+7. ``railsusp optimize --domain spectral --psd german-low --rms 1 --band 3:80``: the spectral optimisation's
+   own time (``seconds``: compilation included) on a cold and a warm cache, and the whole command's.
 """
 
 from __future__ import annotations
@@ -55,6 +57,7 @@ EM_CODESIGN = ["optimize", "--tracks", "section1,section2,section3", "--actuator
                "--mu", "0.15", "--vary", "rho13,rho4,k_t,n,r_arm", "--validate", "none", "--json"]
 SIMULATE = ["simulate", "--track", "section1", "--controller", "lqr", "--json"]
 MODES = ["modes", "--json"]
+SPECTRAL = ["optimize", "--domain", "spectral", "--psd", "german-low", "--rms", "1", "--band", "3:80", "--json", "--quiet"]
 
 
 def best(f, repeat):
@@ -118,16 +121,17 @@ def _timed(f):
     return time.perf_counter() - t0
 
 
-def design_flops(n=34, m_in=4, p=15, N=10001, block=FOH_BLOCK, sign_iters=10, sylvester=2) -> dict:
+def design_flops(n=34, m_in=4, p=15, N=10001, block=FOH_BLOCK, sign_iters=10, lyapunov=1) -> dict:
     """Flops of one LQR design of the sweep (counted, not measured).
 
     Riccati: sign iterations on the 2n Hamiltonian (LU 2/3 (2n)^3 + inverse 2 (2n)^3 each), the
-    least-squares QR (2 (4n)(2n)^2), Newton refinement by Sylvester solves (two real Schur forms
-    ~25 n^3 and the triangular solve ~2 n^3 each). FOH: expm of the (n + 2 m) block (~16 products),
+    least-squares QR (2 (4n)(2n)^2), Newton refinement by ``lyapunov`` eigenvector Lyapunov solves
+    (real eig with vectors ~26 n^3, complex inverse ~8 n^3, two applications of four complex
+    products ~64 n^3 and two residuals ~8 n^3). FOH: expm of the (n + 2 m) block (~16 products),
     the blocked recurrence (powers, Markov parameters, block drives, N/block steps, outputs).
     ``sign_iters`` is the observed count for the vehicle (determinant scaling, tol 1e-13)."""
     n2 = 2 * n
-    riccati = sign_iters * (2 / 3 + 2) * n2**3 + 2 * (2 * n2) * n2**2 + sylvester * 52 * n**3
+    riccati = sign_iters * (2 / 3 + 2) * n2**3 + 2 * (2 * n2) * n2**2 + lyapunov * 106 * n**3
     nb = -(-N // block)
     e = n + 2 * m_in
     foh = (16 * 2 * e**3 + block * 2 * n**3 + block * 2 * p * n * n + 2 * block * p * n * 2 * m_in
@@ -254,6 +258,14 @@ print(json.dumps({"optimize_s": t_opt, "import_s": t_import, "model_s": t_model,
             "speedup_vs_per_point_optimize_extrapolated": warm * n_pts / map_warm,
             "speedup_vs_per_point_scipy_fd_extrapolated": (npo["optimize_s"] + npo["import_s"]) * n_pts / map_warm}
         shutil.rmtree(map_cache, ignore_errors=True)
+        # 7. spectral optimisation (its own time, compilation included) on a cold and a warm cache
+        sp_cache = Path(tempfile.mkdtemp(prefix="railsusp-bench-spectral-"))
+        sp_cold_wall, sp_cold = cli(SPECTRAL, sp_cache)
+        sp_warm_wall, sp_warm = cli(SPECTRAL, sp_cache)
+        out["spectral"] = {"optimisation_cold_s": sp_cold["seconds"], "optimisation_warm_s": sp_warm["seconds"],
+                           "iterations": sp_cold["iterations"], "command_cold_s": sp_cold_wall,
+                           "command_warm_s": sp_warm_wall, "objective": sp_cold["objective"]}
+        shutil.rmtree(sp_cache, ignore_errors=True)
         # 4. electromechanical co-design
         if not args.skip_codesign:
             t_em, em = cli(EM_CODESIGN, cache)
@@ -293,6 +305,11 @@ print(json.dumps({"optimize_s": t_opt, "import_s": t_import, "model_s": t_model,
               f"{e['iterations']} iterations, KKT {e['kkt_residual']:.1e}, feasible on every track: {e['feasible_every_track']}")
     for k, r in out["cli"].items():
         print(f"railsusp {k} --json: cold {r['cold_s']:.2f} s, warm {r['warm_s']:.2f} s")
+    d, sp = out["design_map"], out["spectral"]
+    print(f"design map {d['grid'][0]} x {d['grid'][1]}: cold {d['cli_cold_s']:.1f} s, warm {d['cli_warm_s']:.1f} s, "
+          f"{d['solves']} solves, error bound {d['interpolation_error_bound']:.1e}")
+    print(f"spectral optimisation: cold {sp['optimisation_cold_s']:.2f} s, warm {sp['optimisation_warm_s']:.2f} s "
+          f"({sp['iterations']} iterations; whole command cold {sp['command_cold_s']:.1f} s)")
     print(f"results: {args.out}")
     return 0
 
