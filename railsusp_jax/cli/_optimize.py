@@ -64,6 +64,9 @@ def add_parser(sub):
     f.add_argument("--rms", type=positive, default=1.0, help="track RMS in the band, mm (spectral mode)")
     f.add_argument("--band", type=parse_band, default=(3.0, 80.0), help="wavelength band LMIN:LMAX, m (spectral mode)")
     f.add_argument("--points", type=positive_int, default=600, help="frequency points (spectral mode)")
+    f.add_argument("--energy-margin", type=finite, default=0.0,
+                   help="require E[W] / (E+ + |E-|) <= -M, 0 <= M < 1 (spectral mode; default 0: E[W] <= 0): margin "
+                        "for the scatter of sampled realisations around the expected ratio")
     f.add_argument("--check-realisations", type=positive_int, default=16,
                    help="time-domain check of the spectral design on this many realisations")
     f.add_argument("--check-length", type=positive, default=2500.0, help="length of each realisation, m")
@@ -140,7 +143,8 @@ def _spectral(args, p) -> int:
     return _study(args, "spectral design", lambda progress: run_spectral_design(
         args.psd, p, rms_mm=args.rms, band_m=args.band, eta=args.eta, mu=args.mu, vary=args.vary, bounds=args.bounds,
         objective=args.objective, points=args.points, check=args.check_realisations, length_m=args.check_length,
-        out=args.out, force=args.force, progress=progress, maxiter=args.maxiter), spectral_text)
+        out=args.out, force=args.force, progress=progress, maxiter=args.maxiter, energy_margin=args.energy_margin),
+        spectral_text)
 
 
 def run(args) -> int:
@@ -149,6 +153,9 @@ def run(args) -> int:
         if args.ensemble is not None or args.design_map is not None:
             raise ValueError("--domain spectral: without --ensemble or --design-map")
         return _spectral(args, p)
+    if args.energy_margin != 0.0:
+        raise ValueError("--energy-margin: spectral mode only (--domain spectral); in the time domain use --budget "
+                         "or --ensemble-constraint")
     if args.ensemble is not None:
         return _ensemble(args, p)
     names = [n.strip() for n in args.tracks.split(",") if n.strip()]

@@ -51,15 +51,14 @@ def _sym(X):
 LYAPUNOV_TOL = 1e-10
 
 
-def _lyapunov_one(A, C):
-    """X with A X + X A' = C, by the eigen-decomposition A = U diag(w) U^-1.
+def _lyapunov_eig(A, C):
+    """X with A X + X A' = C, by the eigen-decomposition A = U diag(w) U^-1, and its relative residual.
 
     With Y = U^-1 X U^-T the equation is diagonal, (w_i + w_j) Y_ij = (U^-1 C U^-T)_ij: one
     ``eig``, one inverse and a few matrix products, ~5x cheaper than ``solve_sylvester`` (whose
     triangular back-substitution runs as a loop of small solves). One step of iterative
     refinement on the residual brings it to ~3e-12 relative on the vehicle's closed loops
-    (cond(U) up to ~1e7); a solve whose refined residual exceeds ``LYAPUNOV_TOL`` (a nearly
-    defective A) is redone by the sign-function iteration (:func:`_lyapunov_sign`)."""
+    (cond(U) up to ~1e7); only a (nearly) defective A leaves it large."""
     w, U = jnp.linalg.eig(A)
     Ui = jnp.linalg.inv(U)
     D = w[:, None] + w[None, :]
@@ -74,7 +73,21 @@ def _lyapunov_one(A, C):
     X = X + apply(residual(X))
     scale = jnp.maximum(2.0 * jnp.linalg.norm(A, 1) * jnp.linalg.norm(X, 1), jnp.linalg.norm(C, 1))
     rel = jnp.linalg.norm(residual(X), 1) / jnp.maximum(scale, 1e-300)
+    return X, rel
+
+
+def _lyapunov_one(A, C):
+    """X with A X + X A' = C (:func:`_lyapunov_eig`); a solve whose refined residual exceeds
+    ``LYAPUNOV_TOL`` (a nearly defective A) is redone by the sign-function iteration (:func:`_lyapunov_sign`)."""
+    X, rel = _lyapunov_eig(A, C)
     return jax.lax.cond(rel <= LYAPUNOV_TOL, lambda: X, lambda: _lyapunov_sign(A, C))
+
+
+def _newton_correction_one(A, C):
+    """The Lyapunov solve of a Newton refinement step, or 0 where it is not accurate (the step is then
+    skipped and the sign-function solution kept: no fallback to compile)."""
+    X, rel = _lyapunov_eig(A, C)
+    return jnp.where(rel <= LYAPUNOV_TOL, X, 0.0)
 
 
 def _lyapunov_sign(A, C, max_iter: int = 100, tol: float = 1e-14):
@@ -104,6 +117,7 @@ def _lyapunov_sign(A, C, max_iter: int = 100, tol: float = 1e-14):
 #: Lyapunov solves loop over a vmapped batch instead of calling the batched LAPACK kernels
 #: (which deadlocked inside vmapped while_loops on a 2-core CPU; see railsusp_jax/spectrum.py)
 _lyapunov = jax.custom_batching.sequential_vmap(_lyapunov_one)
+_newton_correction = jax.custom_batching.sequential_vmap(_newton_correction_one)
 
 
 def _sign_function(H, max_iter: int = 100, tol: float = 1e-13):
@@ -154,7 +168,7 @@ def _solve_forward(A, B, Q, R, N, refine: int = 3, tol: float = 2e-15):
         K = jnp.linalg.solve(R, B.T @ X + N.T)
         Acl = A - B @ K
         Res = _sym(_residual(A, B, Q, R, N, X))
-        return _sym(X + _lyapunov(Acl.T, -Res))
+        return _sym(X + _newton_correction(Acl.T, -Res))
 
     def rel_residual(X):
         K = jnp.linalg.solve(R, B.T @ X + N.T)
@@ -172,6 +186,10 @@ def _solve_forward(A, B, Q, R, N, refine: int = 3, tol: float = 2e-15):
         return k + 1, X, rel_residual(X)
 
     return jax.lax.while_loop(cond, body, (0, X, rel_residual(X)))[1]
+
+
+#: traced once per shape and shared: a custom rule's primal and its JVP/VJP rule both call it (inlined by XLA)
+_solve_forward = jax.jit(_solve_forward)
 
 
 @jax.custom_vjp

@@ -6,8 +6,9 @@ the RMS ride indices and the expected mechanical powers follow in closed form
 two jointly Gaussian signals), with no simulation. :class:`SpectralProblem` minimises the
 expected objective subject to
 
-* the expected energy ratio E[W] / (E[E+] + |E[E-]|) <= 0 (level-free: the works scale with the
-  amplitude squared, so the sign of E[W] does not depend on the RMS);
+* the expected energy ratio E[W] / (E[E+] + |E[E-]|) <= -``energy_margin`` (level-free: the works
+  scale with the amplitude squared, so the sign of E[W] does not depend on the RMS; a margin > 0
+  keeps the design self-powered on realisations whose sampled ratio scatters above the expected one);
 * peak factor x sigma of the secondary stroke and the primary deflections <= their limits (a
   Gaussian peak factor of 3 by default; these do depend on ``rms_mm``);
 * the closed-loop spectral abscissa <= -margin,
@@ -51,6 +52,8 @@ class SpectralProblem(CompiledProblem):
     points: int = 1200
     peak_factor: float = 3.0
     actuator_model: str = "ideal"
+    #: required E[W] / (E+ + |E-|) <= -energy_margin (0: E[W] <= 0)
+    energy_margin: float = 0.0
     smooth_width = None
     substeps = 0
 
@@ -66,6 +69,8 @@ class SpectralProblem(CompiledProblem):
             raise ValueError("--domain spectral: the ideal actuator only (free LQR weights, rho...)")
         if float(self.budget) != 0.0:
             raise ValueError("--domain spectral bounds the expected energy ratio: --budget must be 0")
+        if not 0.0 <= float(self.energy_margin) < 1.0:
+            raise ValueError(f"--energy-margin: a share of E+ + |E-| in [0, 1), got {self.energy_margin}")
         if not self.points >= 50:
             raise ValueError(f"--points: at least 50 frequency points, got {self.points}")
         lo, hi = self.band_m
@@ -112,7 +117,7 @@ class SpectralProblem(CompiledProblem):
     def from_measures(self, m, budget=None):
         obj = sum(w * m[k] for k, w in self.objective) * 1e3
         L, k = self.limits, self.peak_factor
-        c = jnp.stack([m["W_norm"] * ENERGY_QUANTILE_SCALE,
+        c = jnp.stack([(m["W_norm"] + self.energy_margin) * ENERGY_QUANTILE_SCALE,
                        (k * m["secondary_sigma"] - L.secondary_stroke_m) / L.secondary_stroke_m,
                        (k * m["primary_sigma"] - L.primary_deflection_m) / L.primary_deflection_m,
                        (m["abscissa"] + L.stability_margin) * 10.0])

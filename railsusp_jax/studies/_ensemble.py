@@ -196,16 +196,18 @@ def ensemble_text(res: dict) -> str:
 
 def run_spectral_design(psd="german-low", p: VehicleParams | None = None, *, rms_mm=1.0, band_m=(3.0, 80.0),
                         eta=0.35, mu=0.0, vary="rho", bounds=None, objective="yca", points=600, check=16,
-                        length_m=2500.0, out=None, force=False, progress=None, maxiter: int = 200) -> dict:
-    """Spectral-mode optimum (expected ride at E[W] <= 0 from the PSD, no simulation), checked in the time
-    domain on ``check`` seeded realisations of the same class, and used as a warm start of the
-    time-domain optimisation on the first of them (beside a start from K_o)."""
+                        length_m=2500.0, out=None, force=False, progress=None, maxiter: int = 200,
+                        energy_margin: float = 0.0) -> dict:
+    """Spectral-mode optimum (expected ride at E[W] / (E+ + |E-|) <= -``energy_margin`` from the PSD, no
+    simulation), checked in the time domain on ``check`` seeded realisations of the same class, and used as a
+    warm start of the time-domain optimisation on the first of them (beside a start from K_o)."""
     p = VehicleParams() if p is None else p
     if out is not None and not force and (Path(out) / "spectral_design.json").exists():
         raise ValueError(f"{out}: holds a spectral design (spectral_design.json); --force overwrites it")
     say = progress or (lambda s: None)
     space = DesignSpace.from_spec(vary, bounds=bounds)
-    sp = SpectralProblem(psd, tuple(band_m), rms_mm, p, space, objective, eta=eta, mu=mu, points=points)
+    sp = SpectralProblem(psd, tuple(band_m), rms_mm, p, space, objective, eta=eta, mu=mu, points=points,
+                         energy_margin=energy_margin)
     t0 = time.time()
     r = solve(sp, eta, mu, 0.0, maxiter=maxiter)
     t_spec = time.time() - t0
@@ -226,6 +228,7 @@ def run_spectral_design(psd="german-low", p: VehicleParams | None = None, *, rms
     cold = solve(one, eta, mu, 0.0, maxiter=maxiter)
     t_cold = time.time() - t1
     res = {"psd": psd, "rms_mm": rms_mm, "band_m": list(band_m), "frequency_points": points, "eta": eta, "mu": mu,
+           "energy_margin": float(energy_margin),
            "speed_m_s": float(p.speed), "design": r.design, "objective": r.objective, "active": r.active,
            "kkt_residual": r.kkt_residual, "iterations": r.iterations, "seconds": t_spec, "predicted": pred,
            "paper_design_predicted": sp.report(space.x0()),
@@ -247,7 +250,9 @@ def spectral_text(res: dict) -> str:
     s = c["spectral"]
     w = res["warm_start"]
     return (f"spectral optimum ({res['psd']}, RMS {res['rms_mm']:g} mm, band {res['band_m'][0]:g}-{res['band_m'][1]:g} m): "
-            f"expected y_ca {res['objective']:.4f} mm/s^2 at E[W] <= 0 ({res['iterations']} iterations, "
+            f"expected y_ca {res['objective']:.4f} mm/s^2 at "
+            + (f"E[W] / (E+ + |E-|) <= -{res['energy_margin']:g}" if res.get("energy_margin") else "E[W] <= 0")
+            + f" ({res['iterations']} iterations, "
             f"{res['seconds']:.2f} s)\n"
             "design: " + ", ".join(f"{k} = {x:.5g}" for k, x in res["design"].items()) + "\n"
             f"time domain, {c['realisations']} realisations of {c['length_m']:g} m: mean y_ca {s['mean_yca_mm_s2']:.3f} "

@@ -66,6 +66,9 @@ def one_line_error(err: str) -> str:
     (["optimize", "--domain", "spectral", "--psd", "nosuch"], "--psd"),
     (["optimize", "--domain", "spectral", "--band", "80:3"], "--band"),
     (["optimize", "--domain", "spectral", "--points", "10"], "--points"),
+    (["optimize", "--domain", "spectral", "--energy-margin", "-0.1"], "--energy-margin"),
+    (["optimize", "--domain", "spectral", "--energy-margin", "1.5"], "--energy-margin"),
+    (["optimize", "--tracks", "section1", "--energy-margin", "0.05"], "--energy-margin"),
     (["optimize", "--domain", "spectral", "--actuator", "electromechanical"], "spectral"),
 ])
 def test_bad_values_exit_2_naming_the_input(capsys, args, needle):

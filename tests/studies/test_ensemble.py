@@ -65,6 +65,20 @@ def test_spectral_optimum_meets_the_expected_energy_bound(spectral):
     assert other["ride"]["yca"] == pytest.approx(2.5 * rep["ride"]["yca"], rel=1e-10)
 
 
+def test_spectral_energy_margin_is_met_and_costs_ride(spectral):
+    """With a margin M the optimum sits on E[W] / (E+ + |E-|) = -M and rides worse than at M = 0 (the
+    constraint is active at M = 0 too, so a tighter bound must cost ride)."""
+    r0 = solve(spectral, 0.35, 0.0)
+    tight = spectral.replace(energy_margin=0.03)
+    r = solve(tight, 0.35, 0.0, x0=r0.x)
+    rep = tight.report(r.x)
+    assert tight.constraint_names()[0] in r.active
+    assert rep["W_ratio"] == pytest.approx(-0.03, abs=1e-8)
+    assert r.objective > r0.objective
+    with pytest.raises(ValueError, match="--energy-margin"):
+        spectral.replace(energy_margin=1.0)
+
+
 def test_spectral_jacobian_matches_central_differences(spectral):
     x = spectral.space.x0()
     v, J = (np.asarray(a) for a in spectral.compiled_jacobian(x))
