@@ -102,7 +102,7 @@ class SpectralProblem(CompiledProblem):
         sol = lqr_design(active_plant(self.p), self.space.rho_of(jnp.asarray(x)), forward_mode=forward_mode)
         system = close_loop(self.p, sol, None)
         om, St = self._spectrum()
-        H = frequency.frequency_response(system, om)
+        H = frequency.loop_frequency_response(sol.plant, sol.K, om)  # = frequency_response(system, om)
         o = system.outputs
         sd = lambda n: jnp.sqrt(frequency.covariance(H, St, om, o.index(n), o.index(n)))  # noqa: E731
         out = dict(spectral_ride(system, St, om, H))

@@ -87,36 +87,99 @@ def _resolvent_outputs(A, E, C, D, omega):
     return jax.lax.cond(rel <= RESOLVENT_TOL, lambda: Hk, lambda: _lu_response(A, E, C, D, omega))
 
 
+def _dense(t, like):
+    """A tangent as an array (a symbolic zero materialised)."""
+    return jnp.zeros_like(like) if isinstance(t, jax.custom_derivatives.SymbolicZero) else t
+
+
+def _eig_tangent(pieces, dA, dE, dC, dD):
+    """dC R E + C R dA R E + C R dE + dD in the eigenbasis (pieces of :func:`_eig_response`)."""
+    lam, V, Vi, g, Et, Ct = pieces
+    dAt, dEt, dCt = Vi @ dA @ V, Vi @ dE, dC @ V
+    nw, n, k = g.shape[0], Et.shape[0], Et.shape[1]
+    Z = (g[:, :, None] * Et[None]).transpose(1, 0, 2).reshape(n, nw * k)  # diag(g_w) Et, side by side
+    Y = (dAt @ Z).reshape(n, nw, k).transpose(1, 0, 2)  # dAt diag(g_w) Et
+    W = (g[:, :, None] * Y).transpose(1, 0, 2).reshape(n, nw * k)
+    second = (Ct @ W).reshape(Ct.shape[0], nw, k).transpose(1, 0, 2)  # Ct diag(g_w) dAt diag(g_w) Et
+    return _diag_apply(dCt, g, Et) + _diag_apply(Ct, g, dEt) + second + dD
+
+
+def _lu_tangent(A, E, C, omega, dA, dE, dC, dD):
+    """The same tangent by an LU per frequency (the fallback of a nearly defective A)."""
+    n = A.shape[0]
+    Ec = E.astype(jnp.complex128)
+
+    def one(w):
+        M = 1j * w * jnp.eye(n) - A
+        G = jnp.linalg.solve(M, Ec)
+        return dC @ G + C @ jnp.linalg.solve(M, dA @ G + dE)
+    return jax.vmap(one)(omega) + dD
+
+
 @_resolvent_outputs.defjvp
 def _resolvent_outputs_jvp(primals, tangents):
     """d[C R E + D] = dC R E + C R dA R E + C R dE + dD with R = (j w I - A)^-1, in the eigenbasis
     (omega is a constant grid: no tangent)."""
     A, E, C, D, omega = primals
     dA, dE, dC, dD, _ = tangents
-    Hk, rel, (lam, V, Vi, g, Et, Ct) = _eig_response(A, E, C, D, omega)
-
-    def tangent():
-        dAt, dEt, dCt = Vi @ dA @ V, Vi @ dE, dC @ V
-        nw, n, k = g.shape[0], Et.shape[0], Et.shape[1]
-        Z = (g[:, :, None] * Et[None]).transpose(1, 0, 2).reshape(n, nw * k)  # diag(g_w) Et, side by side
-        Y = (dAt @ Z).reshape(n, nw, k).transpose(1, 0, 2)  # dAt diag(g_w) Et
-        W = (g[:, :, None] * Y).transpose(1, 0, 2).reshape(n, nw * k)
-        second = (Ct @ W).reshape(Ct.shape[0], nw, k).transpose(1, 0, 2)  # Ct diag(g_w) dAt diag(g_w) Et
-        return _diag_apply(dCt, g, Et) + _diag_apply(Ct, g, dEt) + second + dD
-
-    def tangent_lu():
-        n = A.shape[0]
-        Ec = E.astype(jnp.complex128)
-
-        def one(w):
-            M = 1j * w * jnp.eye(n) - A
-            G = jnp.linalg.solve(M, Ec)
-            return dC @ G + C @ jnp.linalg.solve(M, dA @ G + dE)
-        return jax.vmap(one)(omega) + dD
-
+    Hk, rel, pieces = _eig_response(A, E, C, D, omega)
     ok = rel <= RESOLVENT_TOL
     out = jax.lax.cond(ok, lambda: Hk, lambda: _lu_response(A, E, C, D, omega))
-    return out, jax.lax.cond(ok, tangent, tangent_lu)
+    return out, jax.lax.cond(ok, lambda: _eig_tangent(pieces, dA, dE, dC, dD),
+                             lambda: _lu_tangent(A, E, C, omega, dA, dE, dC, dD))
+
+
+@jax.custom_jvp
+def _loop_resolvent(A0, B, C0, Dk, E, D, K, omega):
+    """:func:`_resolvent_outputs` of the loop u = -K x: A = A0 - B K, C = C0 - Dk K.
+
+    Its JVP uses the rank of the gain's tangent: with only dK nonzero, dA = -B dK and dC = -Dk dK, so
+    d[C R E + D] = -(C R B + Dk) dK R E - two products of width 2 per frequency instead of n (the
+    design Jacobian of a spectral problem); other tangents take the general formula."""
+    return _resolvent_outputs(A0 - B @ K, E, C0 - Dk @ K, D, omega)
+
+
+def _loop_resolvent_jvp(primals, tangents):
+    A0, B, C0, Dk, E, D, K, omega = primals
+    dA0, dB, dC0, dDk, dE, dD, dK, _ = tangents
+    A, C = A0 - B @ K, C0 - Dk @ K
+    Hk, rel, pieces = _eig_response(A, E, C, D, omega)
+    ok = rel <= RESOLVENT_TOL
+    out = jax.lax.cond(ok, lambda: Hk, lambda: _lu_response(A, E, C, D, omega))
+    dKd = _dense(dK, K)
+    dA = -B @ dKd
+    dC = -Dk @ dKd
+    gain_only = all(isinstance(t, jax.custom_derivatives.SymbolicZero) for t in (dA0, dB, dC0, dDk, dE, dD))
+    if not gain_only:
+        dA = dA + _dense(dA0, A0) - _dense(dB, B) @ K
+        dC = dC + _dense(dC0, C0) - _dense(dDk, Dk) @ K
+    dEd, dDd = _dense(dE, E), _dense(dD, D)
+
+    def fast():
+        lam, V, Vi, g, Et, Ct = pieces
+        Hu = _diag_apply(Ct, g, Vi @ B) + Dk  # C R B + Dk (n_omega, p, 2)
+        P = _diag_apply(dKd @ V, g, Et)  # dK R E (n_omega, 2, k)
+        return -jnp.einsum("wpu,wuk->wpk", Hu, P)
+
+    eig_tangent = fast if gain_only else (lambda: _eig_tangent(pieces, dA, dEd, dC, dDd))
+    return out, jax.lax.cond(ok, eig_tangent, lambda: _lu_tangent(A, E, C, omega, dA, dEd, dC, dDd))
+
+
+_loop_resolvent.defjvp(_loop_resolvent_jvp, symbolic_zeros=True)
+
+
+def loop_frequency_response(plant, K, omega):
+    """:func:`frequency_response` of ``close_loop(plant, K)`` (ideal actuators) without forming the loop's
+    matrices first, so its design derivative takes the rank-2 path of :func:`_loop_resolvent`."""
+    A0, B, F, Cx, Du, Dw = plant
+    m = K.shape[0]
+    C0 = jnp.concatenate([Cx, jnp.zeros((m, Cx.shape[1]))])
+    Dk = jnp.concatenate([Du, jnp.eye(m)])
+    D = jnp.concatenate([Dw, jnp.zeros((m, Dw.shape[1]))])
+    omega = jnp.asarray(omega)
+    Hk = _loop_resolvent(A0, B, C0, Dk, F, D, K, jax.lax.stop_gradient(omega))
+    e = jnp.exp(-1j * omega[:, None] * plant.offsets[None, :] / plant.speed)
+    return jnp.einsum("wpk,wk->wp", Hk, e)
 
 
 def frequency_response(system, omega):

@@ -107,3 +107,38 @@ def test_eigenbasis_frequency_response_and_its_jvp_match_dense_solves(params):
     h = 1e-6
     fdj = (_lu_response(J + h * dJ, Ej, Cj, Dj, om) - _lu_response(J - h * dJ, Ej, Cj, Dj, om)) / (2 * h)
     assert np.max(np.abs(fdj - np.asarray(tj))) <= 1e-6 * np.max(np.abs(fdj))
+
+
+def test_loop_frequency_response_equals_the_closed_loop_one_with_its_derivatives(params):
+    """The loop form (rank-2 tangent in the gain) equals frequency_response(close_loop(plant, K)) in value and
+    in its JVP w.r.t. the LQR weights (through K), and its general JVP path (a plant matrix varied) matches
+    central differences (step study)."""
+    from railsusp_jax.control import close_loop, lqr_design
+    from railsusp_jax.model import active_plant
+
+    plant = active_plant(params)
+    om = jnp.asarray(np.geomspace(1.0, 600.0, 97))
+
+    def both(logr):
+        sol = lqr_design(plant, jnp.exp(logr), forward_mode=True)
+        return (spectral.loop_frequency_response(sol.plant, sol.K, om),
+                spectral.frequency_response(close_loop(params, sol), om))
+
+    x = jnp.log(jnp.asarray(K_O_RHO))
+    (a, b), (ta, tb) = jax.jvp(both, (x,), (jnp.array([1.0, -0.5, 0.3, 0.2]),))
+    assert float(jnp.max(jnp.abs(a - b))) <= 1e-12 * float(jnp.max(jnp.abs(b)))
+    assert float(jnp.max(jnp.abs(ta - tb))) <= 1e-10 * float(jnp.max(jnp.abs(tb)))
+    K = lqr_design(plant, K_O_RHO).K
+
+    def g(s):
+        return spectral.loop_frequency_response(eqx_replace_A(plant, plant.A * (1 + s)), K, om)
+
+    _, t = jax.jvp(g, (0.0,), (1.0,))
+    errs = {h: float(jnp.max(jnp.abs((g(h) - g(-h)) / (2 * h) - t)) / jnp.max(jnp.abs(t)))
+            for h in (1e-4, 1e-5, 1e-6, 1e-7)}
+    assert min(errs.values()) < 1e-7, errs
+
+
+def eqx_replace_A(plant, A):
+    import equinox as eqx
+    return eqx.tree_at(lambda p: p.A, plant, A)
