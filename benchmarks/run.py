@@ -209,6 +209,36 @@ def main(argv=None):
            "note": "bundled synthetic stand-in tracks (section1..3)"}
     cache = Path(tempfile.mkdtemp(prefix="railsusp-bench-"))
     try:
+        # cold-cache rows first (6, 7): the in-process rows below leave this parent holding memory, and this
+        # VM then drops the page cache the child processes' libraries load from
+        # 6. design map: 50 x 50 (eta, mu) by continuation vs one optimisation per grid point (extrapolated
+        #    from row 3's per-point times: 2500 of them were not run)
+        #    (cold twice, each with a fresh cache folder: this machine's timings drift between minutes)
+        colds, map_cache = [], None
+        for _ in range(2):
+            if map_cache is not None:
+                shutil.rmtree(map_cache, ignore_errors=True)
+            map_cache = Path(tempfile.mkdtemp(prefix="railsusp-bench-map-"))
+            t, dm = cli(DESIGN_MAP, map_cache)
+            colds.append(t)
+        map_cold = min(colds)
+        map_warm, _ = cli(DESIGN_MAP, map_cache)
+        # 7. spectral optimisation (its own time, compilation included) on a cold and a warm cache
+        sp_colds, sp_walls = [], []
+        sp_cache = None
+        for _ in range(3):  # three cold runs, each with a fresh cache folder
+            if sp_cache is not None:
+                shutil.rmtree(sp_cache, ignore_errors=True)
+            sp_cache = Path(tempfile.mkdtemp(prefix="railsusp-bench-spectral-"))
+            w, sp_cold = cli(SPECTRAL, sp_cache)
+            sp_colds.append(sp_cold["seconds"])
+            sp_walls.append(w)
+        sp_warm_wall, sp_warm = cli(SPECTRAL, sp_cache)
+        out["spectral"] = {"optimisation_cold_s": min(sp_colds), "optimisation_cold_runs_s": sp_colds,
+                           "optimisation_warm_s": sp_warm["seconds"], "iterations": sp_cold["iterations"],
+                           "command_cold_s": min(sp_walls), "command_warm_s": sp_warm_wall,
+                           "objective": sp_cold["objective"]}
+        shutil.rmtree(sp_cache, ignore_errors=True)
         # 1. sweep
         cold, sw = cli(SWEEP, cache)
         warm, _ = cli(SWEEP, cache, R)
@@ -244,28 +274,17 @@ print(json.dumps({"optimize_s": t_opt, "import_s": t_import, "model_s": t_model,
             "jacobian_s": it["jacobian_s"], "value_and_grad_s": it["value_and_grad_s"],
             "per_iteration_s": opt["solver"]["seconds"] / max(n_it, 1),
             "per_iteration_over_value_and_grad": opt["solver"]["seconds"] / max(n_it, 1) / it["value_and_grad_s"]}
-        # 6. design map: 50 x 50 (eta, mu) by continuation vs one optimisation per grid point (extrapolated
-        #    from row 3's per-point times: 2500 of them were not run)
-        map_cache = Path(tempfile.mkdtemp(prefix="railsusp-bench-map-"))
-        map_cold, dm = cli(DESIGN_MAP, map_cache)
-        map_warm, _ = cli(DESIGN_MAP, map_cache)
+        # 6. design map (run first, above)
         n_pts = len(dm["eta"]) * len(dm["mu"])
         out["design_map"] = {
-            "grid": [len(dm["eta"]), len(dm["mu"])], "cli_cold_s": map_cold, "cli_warm_s": map_warm,
+            "grid": [len(dm["eta"]), len(dm["mu"])], "cli_cold_s": map_cold, "cli_cold_runs_s": colds,
+            "cli_warm_s": map_warm,
             "solves": dm["solves"], "interpolation_error_bound": dm["interpolation_error_bound"],
             "per_point_optimize_warm_s_x_points": warm * n_pts,
             "per_point_scipy_fd_s_x_points": (npo["optimize_s"] + npo["import_s"]) * n_pts,
             "speedup_vs_per_point_optimize_extrapolated": warm * n_pts / map_warm,
             "speedup_vs_per_point_scipy_fd_extrapolated": (npo["optimize_s"] + npo["import_s"]) * n_pts / map_warm}
         shutil.rmtree(map_cache, ignore_errors=True)
-        # 7. spectral optimisation (its own time, compilation included) on a cold and a warm cache
-        sp_cache = Path(tempfile.mkdtemp(prefix="railsusp-bench-spectral-"))
-        sp_cold_wall, sp_cold = cli(SPECTRAL, sp_cache)
-        sp_warm_wall, sp_warm = cli(SPECTRAL, sp_cache)
-        out["spectral"] = {"optimisation_cold_s": sp_cold["seconds"], "optimisation_warm_s": sp_warm["seconds"],
-                           "iterations": sp_cold["iterations"], "command_cold_s": sp_cold_wall,
-                           "command_warm_s": sp_warm_wall, "objective": sp_cold["objective"]}
-        shutil.rmtree(sp_cache, ignore_errors=True)
         # 4. electromechanical co-design
         if not args.skip_codesign:
             t_em, em = cli(EM_CODESIGN, cache)
@@ -306,9 +325,11 @@ print(json.dumps({"optimize_s": t_opt, "import_s": t_import, "model_s": t_model,
     for k, r in out["cli"].items():
         print(f"railsusp {k} --json: cold {r['cold_s']:.2f} s, warm {r['warm_s']:.2f} s")
     d, sp = out["design_map"], out["spectral"]
-    print(f"design map {d['grid'][0]} x {d['grid'][1]}: cold {d['cli_cold_s']:.1f} s, warm {d['cli_warm_s']:.1f} s, "
+    print(f"design map {d['grid'][0]} x {d['grid'][1]}: cold {', '.join(f'{t:.1f}' for t in d['cli_cold_runs_s'])} s, "
+          f"warm {d['cli_warm_s']:.1f} s, "
           f"{d['solves']} solves, error bound {d['interpolation_error_bound']:.1e}")
-    print(f"spectral optimisation: cold {sp['optimisation_cold_s']:.2f} s, warm {sp['optimisation_warm_s']:.2f} s "
+    print(f"spectral optimisation: cold {', '.join(f'{t:.2f}' for t in sp['optimisation_cold_runs_s'])} s, "
+          f"warm {sp['optimisation_warm_s']:.2f} s "
           f"({sp['iterations']} iterations; whole command cold {sp['command_cold_s']:.1f} s)")
     print(f"results: {args.out}")
     return 0

@@ -95,13 +95,14 @@ def _study(args, label: str, call, text) -> int:
 def _map_text(res: dict) -> str:
     obj = np.asarray([[np.nan if v is None else v for v in row] for row in res["objective"]], dtype=float)
     lines = [f"design map ({res['actuator_model']}, {', '.join(res['tracks'])}): {obj.shape[0]} x {obj.shape[1]} "
-             f"(eta, mu) points from {res['solves']} SLSQP solves along {res['axis']} in {res['seconds']:.1f} s",
+             f"(eta, mu) points from {res['solves']} SLSQP solves along {res['axis']} in {res['map_seconds']:.1f} s",
              f"best objective {np.nanmin(obj):.4f} .. {np.nanmax(obj):.4f}; measured interpolation error <= "
              f"{res['interpolation_error_bound']:.2e} (relative); {res['directly_solved_points']} points solved "
              f"directly, {res['infeasible_points']} infeasible"]
     if res["independent_checks"]:
         lines.append(f"independent optimize at {len(res['independent_checks'])} random grid points: max relative "
-                     f"difference {res['independent_checks_max_relative_difference']:.2e}")
+                     f"difference {res['independent_checks_max_relative_difference']:.2e} "
+                     f"({res['seconds'] - res['map_seconds']:.1f} s)")
     if res.get("note"):
         lines.append(f"note: {res['note']}")
     return "\n".join(lines) + "\n"
