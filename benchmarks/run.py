@@ -84,6 +84,20 @@ def cli(args, cache, repeat=1):
     return min(ts), out
 
 
+def cold_runs(args, n: int, prefix: str):
+    """``n`` runs of ``railsusp ARGS``, each with a fresh cache folder: ([wall seconds], [JSON outputs], the last
+    folder, which the caller warms on and removes)."""
+    walls, outs, cache = [], [], None
+    for _ in range(n):
+        if cache is not None:
+            shutil.rmtree(cache, ignore_errors=True)
+        cache = Path(tempfile.mkdtemp(prefix=prefix))
+        t, o = cli(args, cache)
+        walls.append(t)
+        outs.append(o)
+    return walls, outs, cache
+
+
 def numpy_job(code: str) -> dict:
     """Run a numpy_reference job in a fresh process; it prints a JSON line with its timings."""
     t0 = time.perf_counter()
@@ -214,25 +228,12 @@ def main(argv=None):
         # 6. design map: 50 x 50 (eta, mu) by continuation vs one optimisation per grid point (extrapolated
         #    from row 3's per-point times: 2500 of them were not run)
         #    (cold twice, each with a fresh cache folder: this machine's timings drift between minutes)
-        colds, map_cache = [], None
-        for _ in range(2):
-            if map_cache is not None:
-                shutil.rmtree(map_cache, ignore_errors=True)
-            map_cache = Path(tempfile.mkdtemp(prefix="railsusp-bench-map-"))
-            t, dm = cli(DESIGN_MAP, map_cache)
-            colds.append(t)
-        map_cold = min(colds)
+        colds, maps, map_cache = cold_runs(DESIGN_MAP, 2, "railsusp-bench-map-")
+        dm, map_cold = maps[-1], min(colds)
         map_warm, _ = cli(DESIGN_MAP, map_cache)
         # 7. spectral optimisation (its own time, compilation included) on a cold and a warm cache
-        sp_colds, sp_walls = [], []
-        sp_cache = None
-        for _ in range(3):  # three cold runs, each with a fresh cache folder
-            if sp_cache is not None:
-                shutil.rmtree(sp_cache, ignore_errors=True)
-            sp_cache = Path(tempfile.mkdtemp(prefix="railsusp-bench-spectral-"))
-            w, sp_cold = cli(SPECTRAL, sp_cache)
-            sp_colds.append(sp_cold["seconds"])
-            sp_walls.append(w)
+        sp_walls, sps, sp_cache = cold_runs(SPECTRAL, 3, "railsusp-bench-spectral-")
+        sp_colds, sp_cold = [o["seconds"] for o in sps], sps[-1]
         sp_warm_wall, sp_warm = cli(SPECTRAL, sp_cache)
         out["spectral"] = {"optimisation_cold_s": min(sp_colds), "optimisation_cold_runs_s": sp_colds,
                            "optimisation_warm_s": sp_warm["seconds"], "iterations": sp_cold["iterations"],

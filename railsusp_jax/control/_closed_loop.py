@@ -33,12 +33,20 @@ def _plant_and_gain(p, K) -> tuple[ActivePlant, jnp.ndarray]:
     return plant, jnp.asarray(K)
 
 
+def ideal_loop_outputs(plant: ActivePlant):
+    """(C0, Dk, D) of the ideal loop's outputs [plant outputs; U] = (C0 - Dk K) x + D w for any gain K:
+    C0 = [Cx; 0], Dk = [Du; I], D = [Dw; 0]."""
+    _, B, _, Cx, Du, Dw = plant
+    m = B.shape[1]
+    return (jnp.concatenate([Cx, jnp.zeros((m, Cx.shape[1]))]), jnp.concatenate([Du, jnp.eye(m)]),
+            jnp.concatenate([Dw, jnp.zeros((m, Dw.shape[1]))]))
+
+
 def ideal_closed_loop(plant: ActivePlant, K) -> LTISystem:
     """Active vehicle with ideal actuators, u = -K x (K is 2 x 34)."""
-    A, B, F, Cx, Du, Dw = plant
-    C = jnp.concatenate([Cx - Du @ K, -K])
-    D = jnp.concatenate([Dw, jnp.zeros((2, 4))])
-    return LTISystem(A=A - B @ K, E=F, C=C, D=D, speed=plant.speed, offsets=plant.offsets)
+    A, B, F = plant.A, plant.B, plant.F
+    C0, Dk, D = ideal_loop_outputs(plant)
+    return LTISystem(A=A - B @ K, E=F, C=C0 - Dk @ K, D=D, speed=plant.speed, offsets=plant.offsets)
 
 
 def close_loop(p: VehicleParams | ActivePlant, K, actuator: ActuatorParams | None = None,

@@ -90,28 +90,13 @@ def _newton_correction_one(A, C):
     return jnp.where(rel <= LYAPUNOV_TOL, X, 0.0)
 
 
-def _lyapunov_sign(A, C, max_iter: int = 100, tol: float = 1e-14):
-    """X with A X + X A' = C for a stable A (any, defective too) by the matrix sign function (Roberts):
-    A_k+1 = (A_k / c + c A_k^-1) / 2, C_k+1 = (C_k / c + c A_k^-1 C_k A_k^-T) / 2 with determinant
-    scaling c; A_k -> -I and X = -C_inf / 2. Only LU factorisations: cheap to compile."""
+def _lyapunov_sign(A, C):
+    """X with A X + X A' = C for a stable A (any, defective too) from the matrix sign function of
+    M = [[A, -C], [0, -A']]: with T = [[I, X], [0, I]], M = T diag(A, -A') T^-1, so
+    sign(M) = [[-I, 2X], [0, I]]. Only LU factorisations (:func:`_sign_function`): cheap to compile."""
     n = A.shape[0]
-    I = jnp.eye(n, dtype=A.dtype)
-
-    def cond(state):
-        k, _, _, err = state
-        return (k < max_iter) & (err > tol)
-
-    def body(state):
-        k, Z, Ck, _ = state
-        lu, piv = jax.scipy.linalg.lu_factor(Z)
-        Zi = jax.scipy.linalg.lu_solve((lu, piv), I)
-        c = jnp.exp(jnp.sum(jnp.log(jnp.abs(jnp.diag(lu)))) / n)
-        c = jnp.where(jnp.linalg.norm(Z + I, 1) < 1e-2, 1.0, c)  # no scaling close to convergence
-        Zn = 0.5 * (Z / c + c * Zi)
-        return k + 1, Zn, 0.5 * (Ck / c + c * Zi @ Ck @ Zi.T), jnp.linalg.norm(Zn - Z, 1) / jnp.linalg.norm(Zn, 1)
-
-    _, _, Cf, _ = jax.lax.while_loop(cond, body, (0, A, C, jnp.inf))
-    return -0.5 * Cf
+    M = jnp.block([[A, -C], [jnp.zeros_like(A), -A.T]])
+    return 0.5 * _sign_function(M)[:n, n:]
 
 
 #: Lyapunov solves loop over a vmapped batch instead of calling the batched LAPACK kernels

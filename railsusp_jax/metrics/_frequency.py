@@ -24,6 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..control import ideal_loop_outputs
 from ..track import spectra
 from ._energy import EnergyFlows, eq14_from_works
 
@@ -78,13 +79,20 @@ def _eig_response(A, E, C, D, omega):
     return Hk, rel, (lam, V, Vi, g, Et, Ct)
 
 
+def _checked_response(A, E, C, D, omega):
+    """(C (j w I - A)^-1 E + D, whether the eigenbasis passed its residual check, its pieces): the eigenbasis
+    result, or the LU one where the check fails."""
+    Hk, rel, pieces = _eig_response(A, E, C, D, omega)
+    ok = rel <= RESOLVENT_TOL
+    return jax.lax.cond(ok, lambda: Hk, lambda: _lu_response(A, E, C, D, omega)), ok, pieces
+
+
 @jax.custom_jvp
 def _resolvent_outputs(A, E, C, D, omega):
     """C (j w I - A)^-1 E + D for every w (n_omega, p, k): by the eigen-decomposition of A (one ``eig``
     and products; ~10x cheaper than an LU per frequency and its tangents), or, where the eigenvectors are
     too ill-conditioned for ``RESOLVENT_TOL`` (a nearly defective A), by an LU per frequency."""
-    Hk, rel, _ = _eig_response(A, E, C, D, omega)
-    return jax.lax.cond(rel <= RESOLVENT_TOL, lambda: Hk, lambda: _lu_response(A, E, C, D, omega))
+    return _checked_response(A, E, C, D, omega)[0]
 
 
 def _dense(t, like):
@@ -122,9 +130,7 @@ def _resolvent_outputs_jvp(primals, tangents):
     (omega is a constant grid: no tangent)."""
     A, E, C, D, omega = primals
     dA, dE, dC, dD, _ = tangents
-    Hk, rel, pieces = _eig_response(A, E, C, D, omega)
-    ok = rel <= RESOLVENT_TOL
-    out = jax.lax.cond(ok, lambda: Hk, lambda: _lu_response(A, E, C, D, omega))
+    out, ok, pieces = _checked_response(A, E, C, D, omega)
     return out, jax.lax.cond(ok, lambda: _eig_tangent(pieces, dA, dE, dC, dD),
                              lambda: _lu_tangent(A, E, C, omega, dA, dE, dC, dD))
 
@@ -143,9 +149,7 @@ def _loop_resolvent_jvp(primals, tangents):
     A0, B, C0, Dk, E, D, K, omega = primals
     dA0, dB, dC0, dDk, dE, dD, dK, _ = tangents
     A, C = A0 - B @ K, C0 - Dk @ K
-    Hk, rel, pieces = _eig_response(A, E, C, D, omega)
-    ok = rel <= RESOLVENT_TOL
-    out = jax.lax.cond(ok, lambda: Hk, lambda: _lu_response(A, E, C, D, omega))
+    out, ok, pieces = _checked_response(A, E, C, D, omega)
     dKd = _dense(dK, K)
     dA = -B @ dKd
     dC = -Dk @ dKd
@@ -168,18 +172,19 @@ def _loop_resolvent_jvp(primals, tangents):
 _loop_resolvent.defjvp(_loop_resolvent_jvp, symbolic_zeros=True)
 
 
+def _with_delays(Hk, omega, offsets, speed):
+    """H (n_omega, n_out) = Hk(w) e(w): the wheelset inputs' delays, e_i = exp(-j w d_i / V)."""
+    e = jnp.exp(-1j * omega[:, None] * offsets[None, :] / speed)  # (n_omega, k)
+    return jnp.einsum("wpk,wk->wp", Hk, e)
+
+
 def loop_frequency_response(plant, K, omega):
     """:func:`frequency_response` of ``close_loop(plant, K)`` (ideal actuators) without forming the loop's
     matrices first, so its design derivative takes the rank-2 path of :func:`_loop_resolvent`."""
-    A0, B, F, Cx, Du, Dw = plant
-    m = K.shape[0]
-    C0 = jnp.concatenate([Cx, jnp.zeros((m, Cx.shape[1]))])
-    Dk = jnp.concatenate([Du, jnp.eye(m)])
-    D = jnp.concatenate([Dw, jnp.zeros((m, Dw.shape[1]))])
+    C0, Dk, D = ideal_loop_outputs(plant)
     omega = jnp.asarray(omega)
-    Hk = _loop_resolvent(A0, B, C0, Dk, F, D, K, jax.lax.stop_gradient(omega))
-    e = jnp.exp(-1j * omega[:, None] * plant.offsets[None, :] / plant.speed)
-    return jnp.einsum("wpk,wk->wp", Hk, e)
+    Hk = _loop_resolvent(plant.A, plant.B, C0, Dk, plant.F, D, K, jax.lax.stop_gradient(omega))
+    return _with_delays(Hk, omega, plant.offsets, plant.speed)
 
 
 def frequency_response(system, omega):
@@ -187,8 +192,7 @@ def frequency_response(system, omega):
     (at the system's own speed)."""
     omega = jnp.asarray(omega)
     Hk = _resolvent_outputs(system.A, system.E, system.C, system.D, jax.lax.stop_gradient(omega))
-    e = jnp.exp(-1j * omega[:, None] * system.offsets[None, :] / system.speed)  # (n_omega, k)
-    return jnp.einsum("wpk,wk->wp", Hk, e)
+    return _with_delays(Hk, omega, system.offsets, system.speed)
 
 
 def track_psd_time(psd_name: str, omega, V, rms_mm=None, band_m=None):
