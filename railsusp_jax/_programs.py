@@ -33,7 +33,31 @@ import numpy as np
 
 from ._fileio import atomic_write
 
-_STATE: dict = {"dir": None, "source": None}
+_STATE: dict = {"dir": None, "source": None, "options": {}}
+
+#: XLA options of every Program (where this jaxlib knows them): the CPU backend's elemental emitters
+#: compile these programs (hundreds of small fusions around LAPACK calls) 1.5-2.5x faster than its
+#: MLIR fusion emitters, with bitwise-identical results on the co-design programs
+#: (docs/performance.md, section 7)
+BASE_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
+
+
+def supported_options(options: dict) -> dict:
+    """The entries of ``options`` that this jax/XLA accepts (each probed once with a tiny compile:
+    an option a newer XLA dropped is left out instead of failing every program)."""
+    out = {}
+    for k, v in options.items():
+        ok = _STATE["options"].get((k, v))
+        if ok is None:
+            try:
+                jax.jit(lambda z: z + 1, compiler_options={k: v}).lower(np.float64(0.0)).compile()
+                ok = True
+            except Exception:  # "No such compile option" or a bad value
+                ok = False
+            _STATE["options"][(k, v)] = ok
+        if ok:
+            out[k] = v
+    return out
 
 
 def enable_program_cache(directory) -> Path | None:
@@ -95,9 +119,10 @@ class Program:
 
     def __init__(self, name: str, fn, compiler_options: dict | None = None):
         self.name, self.fn = name, fn
-        #: XLA options of this program (e.g. ``{"xla_backend_optimization_level": 0}``: a program that
-        #: runs for a few dozen calls compiles ~1/3 faster at a small cost per call)
-        self.compiler_options = dict(compiler_options or {})
+        #: XLA options of this program on top of :data:`BASE_COMPILER_OPTIONS` (e.g.
+        #: ``{"xla_backend_optimization_level": 0}``: a program that runs for a few dozen calls
+        #: compiles ~2x faster at a small cost per call)
+        self.compiler_options = {**BASE_COMPILER_OPTIONS, **(compiler_options or {})}
         self._memo: dict = {}
         self._traced: dict = {}
 
@@ -157,4 +182,5 @@ class Program:
         return self._jit(exp.call), box["out_tree"], box["info"]
 
     def _jit(self, fn):
-        return jax.jit(fn, compiler_options=self.compiler_options) if self.compiler_options else jax.jit(fn)
+        options = supported_options(self.compiler_options)
+        return jax.jit(fn, compiler_options=options) if options else jax.jit(fn)

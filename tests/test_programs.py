@@ -53,3 +53,24 @@ def test_grad_vmap_jacrev_through_a_program(cached, tmp_path):
         np.testing.assert_allclose(J, 2.0 * np.eye(3), rtol=1e-15)
     finally:
         _programs._STATE["dir"] = old
+
+
+@pytest.mark.parametrize("cached", [False, True])
+def test_compiler_options_unknown_to_this_xla_are_left_out(cached, tmp_path):
+    """Programs compile with BASE_COMPILER_OPTIONS and their own; an option this jax/XLA does not
+    know (a newer XLA may drop one) is left out instead of failing the program."""
+    bogus = {"xla_railsusp_no_such_option": True}
+    assert _programs.supported_options(bogus) == {}
+    known = _programs.supported_options({"xla_backend_optimization_level": 0})
+    assert known == {"xla_backend_optimization_level": 0}
+    with pytest.raises(Exception, match="No such compile option"):
+        jax.jit(lambda z: z + 1, compiler_options=bogus).lower(1.0).compile()
+    old = _programs._STATE["dir"]
+    enable_program_cache(tmp_path if cached else None)
+    try:
+        prog = Program("test-options", _f, compiler_options={**bogus, "xla_backend_optimization_level": 0})
+        assert set(prog.compiler_options) >= {"xla_railsusp_no_such_option", *_programs.BASE_COMPILER_OPTIONS}
+        out = prog(jnp.arange(3.0), 2.0)
+    finally:
+        _programs._STATE["dir"] = old
+    np.testing.assert_allclose(out["s"], 10.0, rtol=1e-15)
