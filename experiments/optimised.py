@@ -219,7 +219,9 @@ def run(out_dir, quick=False, progress=print):
               "dy*/dr from the energy multiplier (envelope theorem); measured interpolation error "
               f"<= {dm['interpolation_error_bound']:.1e} (relative), {dm['directly_solved_points']} grid points "
               "solved directly. Independent SLSQP runs from K_o at random grid points: "
-              + "; ".join(f"(eta {c['eta']:.3f}, mu {c['mu']:.3f}) {c['optimize']:.5f} vs map {c['map']:.5f}"
+              + "; ".join(f"(eta {c['eta']:.3f}, mu {c['mu']:.3f}) "
+                          + ("no converged optimum" if c["optimize"] is None else f"{c['optimize']:.5f}")
+                          + " vs map " + ("none" if c["map"] is None else f"{c['map']:.5f}")
                           for c in dm["independent_checks"])
               + f". The paper's K_o is self-powered where r >= its A+/A- = {ko_r:.3f} (red line)."
               "\n\n![design map](optimised/design_map/design_map.png)")

@@ -100,9 +100,12 @@ def _map_text(res: dict) -> str:
              f"{res['interpolation_error_bound']:.2e} (relative); {res['directly_solved_points']} points solved "
              f"directly, {res['infeasible_points']} infeasible"]
     if res["independent_checks"]:
+        failed = sum(c["relative_difference"] is None for c in res["independent_checks"])
+        worst = res["independent_checks_max_relative_difference"]
         lines.append(f"independent optimize at {len(res['independent_checks'])} random grid points: max relative "
-                     f"difference {res['independent_checks_max_relative_difference']:.2e} "
-                     f"({res['seconds'] - res['map_seconds']:.1f} s)")
+                     f"difference " + ("-" if worst is None else f"{worst:.2e}")
+                     + (f", {failed} without a converged optimum" if failed else "")
+                     + f" ({res['seconds'] - res['map_seconds']:.1f} s)")
     if res.get("note"):
         lines.append(f"note: {res['note']}")
     return "\n".join(lines) + "\n"

@@ -297,6 +297,12 @@ def solve(problem: CoDesignProblem, eta=None, mu=None, budget=None, x0=None, met
                 break
             again.nit = int(res.nit) + int(again.nit)
             res = again
+        if not stopped and res.status == 8:
+            # still stalled next to the optimum slightly outside the feasible set: project onto the active
+            # constraints (Gauss-Newton steps on the linearised constraints, the objective moves by O(violation))
+            xr = restore_feasibility(ev, np.asarray(res.x), lo, hi)
+            if xr is not None:
+                res.x, res.message = xr, f"{res.message}; then projected onto the active constraints"
         solver_lam = ev.scale * np.asarray(getattr(res, "multipliers", np.full(len(ev.value(res.x)) - 1, np.nan)),
                                            dtype=float)
     elif method == "trust-constr":
@@ -321,6 +327,31 @@ def solve(problem: CoDesignProblem, eta=None, mu=None, budget=None, x0=None, met
                                 f"max violation {out.max_violation:.3g}, KKT residual {out.kkt_residual:.3g}); "
                                 f"last design {out.design}")
     return out
+
+
+def restore_feasibility(ev, x, lo, hi, steps: int = 4, tol: float = 1e-9, max_violation: float = 1e-3):
+    """A point next to ``x`` that meets every constraint to ``tol`` (None if none found): minimum-norm
+    Gauss-Newton steps on the constraints that are active or violated (c > -ACTIVE_TOL), free variables
+    only, clipped to the bounds. For SLSQP ends that stall ("Positive directional derivative") a hair
+    outside the feasible set; a start more than ``max_violation`` outside is left alone."""
+    v, J = ev.raw(x)
+    if ev._entry(x, False)[2] or not 0.0 < v[1:].max() <= max_violation:
+        return None
+    for _ in range(steps):
+        c = v[1:]
+        act = c > -ACTIVE_TOL
+        free = ~((x <= lo + 1e-9) | (x >= hi - 1e-9))
+        if not act.any() or not free.any():
+            return None
+        dx = np.linalg.lstsq(J[1:][act][:, free], -c[act], rcond=None)[0]
+        x = x.copy()
+        x[free] = np.clip(x[free] + dx, lo[free], hi[free])
+        v, J = ev.raw(x)
+        if ev._entry(x, False)[2]:
+            return None
+        if v[1:].max() <= tol:
+            return x
+    return None
 
 
 def fitted_multipliers(x, J, c, lo, hi, active_tol=ACTIVE_TOL):

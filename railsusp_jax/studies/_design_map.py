@@ -106,8 +106,9 @@ def run_design_map(tracks, p: VehicleParams | None = None, *, actuator_model="id
                  "seconds": time.time() - tc}
             checks.append(d)
             if progress is not None:
-                progress(f"independent optimize at eta {e:.4f}, mu {u:.4f}: {y:.6f} vs map "
-                         f"{m.objective[i, j]:.6f} (relative difference {d['relative_difference']:.1e})")
+                progress(f"independent optimize at eta {e:.4f}, mu {u:.4f}: " + (
+                    f"{y:.6f} vs map {m.objective[i, j]:.6f} (relative difference {d['relative_difference']:.1e})"
+                    if d["relative_difference"] is not None else f"no converged optimum (map {m.objective[i, j]:.6f})"))
     seconds = time.time() - t0
     axis = m.axis
     res = {

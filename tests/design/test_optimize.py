@@ -157,3 +157,43 @@ def test_guarded_design_improves_the_guarded_ride(params, short_track):
     assert r.max_rise_J <= s.guard_margin_J + 0.5
     v = np.asarray(guarded_run(params, short_track, s)(jnp.log(jnp.array([r.design["rho1"], r.design["rho4"]]))))
     assert v[0] == pytest.approx(r.objective, rel=1e-12)
+
+
+class _ToyEvaluator:
+    """[f, c1, c2] of x in R^3: f = |x|^2, c1 = 1 - x0 - x1 (active at the optimum), c2 = x2 - 5 (inactive)."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def raw(self, x):
+        self.calls += 1
+        v = np.array([x @ x, 1.0 - x[0] - x[1] ** 3, x[2] - 5.0])
+        J = np.array([2 * x, [-1.0, -3 * x[1] ** 2, 0.0], [0.0, 0.0, 1.0]])
+        return v, J
+
+    def _entry(self, x, need_jacobian):
+        return [None, None, False]
+
+
+def test_slightly_infeasible_stall_is_projected_onto_the_active_constraints():
+    """SLSQP can stop ("Positive directional derivative") with an active constraint violated by ~1e-6
+    (seen at a design-map grid point): solve() then takes Gauss-Newton steps on the active constraints."""
+    from railsusp_jax.design._scipy_driver import restore_feasibility
+    lo, hi = np.full(3, -10.0), np.full(3, 10.0)
+    x = np.array([0.3, 0.9, 0.2])
+    x[0] = 1.0 - x[1] ** 3 - 2e-6  # c1 = 2e-6: violated by a hair
+    ev = _ToyEvaluator()
+    v0, _ = ev.raw(x)
+    assert 1e-6 < v0[1] < 1e-5
+    xr = restore_feasibility(ev, x, lo, hi)
+    v, _ = ev.raw(xr)
+    assert v[1:].max() <= 1e-9 and abs(v[1]) <= 1e-9  # on the active constraint, the inactive one untouched
+    assert np.linalg.norm(xr - x) < 1e-5 and xr[2] == x[2]
+    # a start far outside, or already feasible, is left alone
+    assert restore_feasibility(ev, np.array([0.0, 0.0, 0.0]), lo, hi) is None
+    assert restore_feasibility(ev, np.array([0.5, 0.9, 0.0]), lo, hi) is None
+    # the fixed variable at its bound stays there
+    lo2 = lo.copy()
+    lo2[1] = x[1]
+    xb = restore_feasibility(ev, x, lo2, hi)
+    assert xb[1] == x[1] and abs(ev.raw(xb)[0][1]) <= 1e-9
