@@ -37,8 +37,8 @@ _STATE: dict = {"dir": None, "source": None, "options": {}}
 
 #: XLA options of every Program (where this jaxlib knows them): the CPU backend's elemental emitters
 #: compile these programs (hundreds of small fusions around LAPACK calls) 1.5-2.5x faster than its
-#: MLIR fusion emitters, with bitwise-identical results on the co-design programs
-#: (docs/performance.md, section 7)
+#: MLIR fusion emitters; results agree to round-off (bitwise at the points compared, not everywhere:
+#: docs/performance.md, section 7)
 BASE_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 

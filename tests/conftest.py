@@ -13,16 +13,16 @@ import subprocess
 import sys
 import tempfile
 
-_XLA_OPTION = "--xla_cpu_use_fusion_emitters=false"
+from railsusp_jax._programs import BASE_COMPILER_OPTIONS  # imports jax but starts no backend
 
 
 def _with_fast_compile_flag():
-    """XLA_FLAGS plus the compile-time option, if a child process with it runs a jitted function."""
+    """XLA_FLAGS plus the programs' options, if a child process with them runs a jitted function."""
     flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_cpu_use_fusion_emitters" in flags or os.environ.get("RAILSUSP_TEST_XLA_PROBED"):
+    if any(k in flags for k in BASE_COMPILER_OPTIONS) or os.environ.get("RAILSUSP_TEST_XLA_PROBED"):
         return
     os.environ["RAILSUSP_TEST_XLA_PROBED"] = "1"  # once per run: the worker processes inherit the result
-    trial = f"{flags} {_XLA_OPTION}".strip()
+    trial = " ".join([flags, *(f"--{k}={str(v).lower()}" for k, v in BASE_COMPILER_OPTIONS.items())]).strip()
     probe = "import jax; jax.jit(lambda x: x + 1)(1.0).block_until_ready()"
     try:
         ok = subprocess.run([sys.executable, "-c", probe], env=dict(os.environ, XLA_FLAGS=trial, JAX_PLATFORMS="cpu"),

@@ -329,6 +329,11 @@ def solve(problem: CoDesignProblem, eta=None, mu=None, budget=None, x0=None, met
     return out
 
 
+def _free(x, lo, hi):
+    """Variables not at a bound (within 1e-9 in log coordinates)."""
+    return ~((x <= lo + 1e-9) | (x >= hi - 1e-9))
+
+
 def restore_feasibility(ev, x, lo, hi, steps: int = 4, tol: float = 1e-9, max_violation: float = 1e-3):
     """A point next to ``x`` that meets every constraint to ``tol`` (None if none found): minimum-norm
     Gauss-Newton steps on the constraints that are active or violated (c > -ACTIVE_TOL), free variables
@@ -340,7 +345,7 @@ def restore_feasibility(ev, x, lo, hi, steps: int = 4, tol: float = 1e-9, max_vi
     for _ in range(steps):
         c = v[1:]
         act = c > -ACTIVE_TOL
-        free = ~((x <= lo + 1e-9) | (x >= hi - 1e-9))
+        free = _free(x, lo, hi)
         if not act.any() or not free.any():
             return None
         dx = np.linalg.lstsq(J[1:][act][:, free], -c[act], rcond=None)[0]
@@ -358,7 +363,7 @@ def fitted_multipliers(x, J, c, lo, hi, active_tol=ACTIVE_TOL):
     """lambda >= 0 on the active constraints minimising |grad f + J_c' lambda| (projected on bounds)."""
     gf, G = J[0], J[1:]
     active = c > -active_tol
-    free = ~((x <= lo + 1e-9) | (x >= hi - 1e-9))
+    free = _free(x, lo, hi)
     lam = np.zeros(len(c))
     if active.any() and free.any():
         sol, _ = scipy.optimize.nnls(G[active][:, free].T, -gf[free])

@@ -160,13 +160,9 @@ def test_guarded_design_improves_the_guarded_ride(params, short_track):
 
 
 class _ToyEvaluator:
-    """[f, c1, c2] of x in R^3: f = |x|^2, c1 = 1 - x0 - x1 (active at the optimum), c2 = x2 - 5 (inactive)."""
-
-    def __init__(self):
-        self.calls = 0
+    """[f, c1, c2] of x in R^3: f = |x|^2, c1 = 1 - x0 - x1^3 (nonlinear, active), c2 = x2 - 5 (inactive)."""
 
     def raw(self, x):
-        self.calls += 1
         v = np.array([x @ x, 1.0 - x[0] - x[1] ** 3, x[2] - 5.0])
         J = np.array([2 * x, [-1.0, -3 * x[1] ** 2, 0.0], [0.0, 0.0, 1.0]])
         return v, J
