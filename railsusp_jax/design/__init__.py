@@ -1,27 +1,31 @@
-"""Design layer: the design space (log coordinates, bounds, scale gauge), the co-design
-problem (ride objective, per-track constraints), the scipy driver with exact JAX Jacobians,
-the pure-JAX augmented Lagrangian and its (eta, mu) design map, the (eta, mu) design map by
-continuation on the work-ratio bound r(eta, mu), and K_o's weights designed for
-the guarded eq (18) loop."""
+"""Design layer: problems, actuators and solvers as objects, one :func:`optimize`, typed results.
 
-from ._guarded import GUARDED_BOUNDS, GuardedOptimum, guarded_run, optimize_guarded
-from ._spectral import SpectralProblem
-from ._continuation import ContinuationMap, MapNode, continuation_map, endpoint_vectors, work_ratio_bound
-from ._auglag import design_map, problem_solver, solve_al, solve_al_stepwise
-from ._optimize import METHODS, optimize, pareto_front
-from ._problem import (ACTUATOR_MODELS, ENERGY_SCALE_J, CoDesignProblem, CompiledProblem, Limits, Problem,
-                       energy_quantile, parse_objective)
-from ._scipy_driver import (OptimizationError, OptimizeResult, constraints_json, finish, fitted_multipliers,
-                            kkt_residual, load_checkpoint, signature, solve)
+- Problems (:class:`AbstractProblem`): :class:`CoDesignProblem` (time domain, per track, batched or
+  an ensemble with a quantile constraint), :class:`SpectralProblem` (expected ride and energy of a
+  track PSD), :class:`GuardedProblem` (K_o's weights under the guarded eq (18) law).
+- Actuators (:class:`AbstractActuator`): :class:`IdealActuator` (eq 14 with eta),
+  :class:`Eq17Actuator`, :class:`ElectromechanicalActuator`; the :class:`Store` carries mu.
+- Solvers (:class:`AbstractSolver`): :class:`SLSQP`, :class:`TrustConstr` (scipy with exact JAX
+  Jacobians), :class:`AugmentedLagrangian` (pure JAX), :class:`Continuation` (the (eta, mu) design
+  map by continuation on r(eta, mu)), :class:`Pareto` (ride against the energy budget).
+- Results: :class:`DesignSolution`, :class:`DesignMap`, :class:`ParetoFront`, with ``.result``
+  (:class:`RESULTS`) and ``.stats``.
+"""
+
+from ._actuators import AbstractActuator, ElectromechanicalActuator, Eq17Actuator, IdealActuator, Store
+from ._continuation import Continuation, DesignMap, MapNode, endpoint_vectors, work_ratio_bound
+from ._guarded import GuardedProblem
+from ._optimize import Pareto, ParetoFront, ParetoPoint, optimize
+from ._problem import (ENERGY_SCALE_J, AbstractProblem, CoDesignProblem, Limits, energy_quantile,
+                       parse_objective)
+from ._solution import RESULTS, Constraint, DesignSolution, OptimizationError, Stats
+from ._solvers import SLSQP, AbstractSolver, AugmentedLagrangian, TrustConstr
 from ._space import ALIASES, DEFAULT_BOUNDS, KNOWN, LEGACY_KEYS, UNITS, DesignSpace, parse_bounds, parse_vary
+from ._spectral import SpectralProblem
 
 __all__ = [
-    "GUARDED_BOUNDS", "GuardedOptimum", "guarded_run", "optimize_guarded",
-    "SpectralProblem", "ContinuationMap", "MapNode", "continuation_map", "endpoint_vectors", "work_ratio_bound",
-    "design_map", "problem_solver", "solve_al", "solve_al_stepwise", "METHODS", "optimize", "pareto_front",
-    "ACTUATOR_MODELS", "ENERGY_SCALE_J", "CoDesignProblem", "CompiledProblem", "Limits", "Problem", "energy_quantile",
-    "parse_objective",
-    "OptimizationError", "OptimizeResult", "constraints_json", "finish", "fitted_multipliers", "kkt_residual",
-    "load_checkpoint", "signature", "solve",
-    "ALIASES", "DEFAULT_BOUNDS", "KNOWN", "LEGACY_KEYS", "UNITS", "DesignSpace", "parse_bounds", "parse_vary",
+    "AbstractProblem", "CoDesignProblem", "SpectralProblem", "GuardedProblem", "DesignSpace", "Limits",
+    "AbstractActuator", "IdealActuator", "Eq17Actuator", "ElectromechanicalActuator", "Store",
+    "AbstractSolver", "SLSQP", "TrustConstr", "AugmentedLagrangian", "Continuation", "Pareto",
+    "optimize", "DesignSolution", "DesignMap", "ParetoFront", "RESULTS", "OptimizationError",
 ]

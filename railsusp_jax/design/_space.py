@@ -33,6 +33,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
@@ -41,7 +42,7 @@ from ..model import ActuatorParams
 
 ACTUATOR_FIELDS = {"k_t": "torque_constant", "n": "screw_pitch", "r_arm": "winding_resistance",
                    "pi_kp": "pi_proportional_gain", "pi_ki": "pi_integral_gain"}
-#: JSON "design" keys of the PI gains before the library redesign (still written)
+#: second JSON "design" keys of the PI gains (the CLI's JSON contract writes both)
 LEGACY_KEYS = {"pi_kp": "K_p", "pi_ki": "K_i"}
 ALIASES = {"torque_constant": "k_t", "screw_pitch": "n", "winding_resistance": "r_arm",
            "pi_proportional_gain": "pi_kp", "pi_integral_gain": "pi_ki", "K_p": "pi_kp", "K_i": "pi_ki",
@@ -63,12 +64,12 @@ def parse_vary(spec: str) -> tuple[str, ...]:
     for raw in [s.strip() for s in spec.split(",") if s.strip()]:
         for name in ALIASES.get(raw, raw).split(","):
             if name not in KNOWN:
-                raise ValueError(f"--vary: unknown design variable {raw!r}; expected some of "
+                raise ValueError(f"vary: unknown design variable {raw!r}; expected some of "
                                  f"{', '.join(KNOWN + ('rho', 'pi', 'actuator', 'K_p', 'K_i'))}")
             if name not in out:
                 out.append(name)
     if not out:
-        raise ValueError("--vary: no design variable given")
+        raise ValueError("vary: no design variable given")
     return tuple(out)
 
 
@@ -80,29 +81,29 @@ def parse_bounds(spec: str | None) -> dict:
             name, rng = item.split("=")
             lo, hi = (float(v) for v in rng.split(":"))
         except ValueError:
-            raise ValueError(f"--bounds: {item!r} is not NAME=LO:HI") from None
+            raise ValueError(f"bounds: {item!r} is not NAME=LO:HI") from None
         name = ALIASES.get(name, name)
         if name not in KNOWN:
-            raise ValueError(f"--bounds: unknown design variable {name!r}; expected one of {', '.join(KNOWN)}")
+            raise ValueError(f"bounds: unknown design variable {name!r}; expected one of {', '.join(KNOWN)}")
         out[name] = (lo, hi)
     return out
 
 
-@dataclasses.dataclass(frozen=True)
-class DesignSpace:
+class DesignSpace(eqx.Module):
     """Which parameters are free, their bounds and the fixed values of the rest.
 
-    ``rho`` and ``actuator`` hold the fixed (and starting) values; ``names`` the free
-    entries in order; ``bounds`` their (lo, hi) in raw units.
+    ``rho`` and ``actuator`` hold the fixed (and starting) values (arrays of the pytree);
+    ``names`` the free entries in order and ``bounds`` their (lo, hi) in raw units (static).
+    Build one with :meth:`create` or :meth:`from_spec`.
     """
 
-    names: tuple[str, ...]
-    rho: tuple[float, float, float, float] = K_O_RHO
-    actuator: ActuatorParams = dataclasses.field(default_factory=ActuatorParams)
-    bounds: tuple[tuple[float, float], ...] = ()
-    tie_back_emf: bool = True  #: k_e follows k_t (SI motor constants are equal)
+    names: tuple[str, ...] = eqx.field(static=True)
+    rho: tuple = K_O_RHO
+    actuator: ActuatorParams = eqx.field(default_factory=ActuatorParams)
+    bounds: tuple[tuple[float, float], ...] = eqx.field(static=True, default=())
+    tie_back_emf: bool = eqx.field(static=True, default=True)  #: k_e follows k_t (SI motor constants are equal)
     #: weight held fixed to remove the common scale of rho1..rho4 (None: none held)
-    gauge: str | None = None
+    gauge: str | None = eqx.field(static=True, default=None)
 
     @classmethod
     def create(cls, names, rho=K_O_RHO, actuator: ActuatorParams | None = None, bounds: dict | None = None,
@@ -197,19 +198,21 @@ class DesignSpace:
             return v["c_eq"]
         return self.actuator_of(x).c_eq if default is None else jnp.asarray(default)
 
-    def describe(self, x, actuator_model: str = "ideal") -> dict:
-        """JSON 'design': raw values of rho1..rho4 always, plus the free actuator entries and c_eq."""
+    def describe(self, x, actuator_entries: bool = False, c_eq=None) -> dict:
+        """JSON 'design': raw values of rho1..rho4 always; with ``actuator_entries`` (or free actuator
+        entries) also k_t, n, r_arm, the PI gains and c_eq (``c_eq``: a callable x -> c_eq that
+        overrides the actuator's, for the eq (17) model)."""
         v = {nm: float(np.exp(xi)) for nm, xi in zip(self.names, np.asarray(x, dtype=float))}
         r = [v.get(nm, self.rho[i]) for i, nm in enumerate(RHO_NAMES)]
         if "rho13" in v:
             r[0] = r[2] = v["rho13"]
         out = {nm: float(r[i]) for i, nm in enumerate(RHO_NAMES)}  # host arithmetic: no JAX dispatch per call
-        if actuator_model == "electromechanical" or self.uses_actuator:
+        if actuator_entries or self.uses_actuator:
             x = jnp.asarray(x)
             act = self.actuator_of(x)
             for k, f in ACTUATOR_FIELDS.items():
                 out[k] = float(getattr(act, f))
                 if k in LEGACY_KEYS:
                     out[LEGACY_KEYS[k]] = out[k]
-            out["c_eq"] = float(self.c_eq_of(x) if actuator_model == "eq17" else act.c_eq)
+            out["c_eq"] = float(act.c_eq if c_eq is None else c_eq(x))
         return out

@@ -1,0 +1,228 @@
+"""Solvers as strategies: scipy's SLSQP and trust-constr fed by the compiled JAX Jacobian, and the
+augmented Lagrangian in pure JAX (optax L-BFGS inner loop). Each is an :class:`AbstractSolver`
+whose ``run`` is what :func:`~railsusp_jax.design.optimize` calls; all share one host
+:class:`~railsusp_jax.design._evaluator.Evaluator` and one :class:`Recorder` (history,
+checkpoint after every iteration, callbacks), and return a
+:class:`~railsusp_jax.design.DesignSolution` whose KKT residual and active set are computed the
+same way for every solver.
+
+A resumed scipy run restarts the solver at the last iterate (its quasi-Newton state is not
+serialisable) and keeps the history; it converges to the same optimum (tests/design/test_optimize.py).
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import ClassVar
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import scipy.optimize
+
+from ._auglag import outer_iteration
+from ._evaluator import Evaluator, Recorder
+from ._solution import (ACTIVE_TOL, FEASIBILITY_TOL, RESULTS, DesignSolution, OptimizationError, fitted_multipliers,
+                        free, solution)
+
+
+class AbstractSolver(eqx.Module):
+    """A strategy for :func:`~railsusp_jax.design.optimize`."""
+
+    name: ClassVar[str] = ""
+
+    @abc.abstractmethod
+    def run(self, problem, x0=None, callbacks=(), checkpoint=None, resume=False):
+        """Solve ``problem`` from x0 (log design; default the space's start)."""
+
+
+def _finish(problem, ev: Evaluator, rec: Recorder, x, *, solver, converged, message, iterations, strict,
+            solver_multipliers=None, record_final=True) -> DesignSolution:
+    """The solution at x with the one rule of every solver: infeasible (max violation above
+    FEASIBILITY_TOL) raises; a feasible end that did not converge is ``stalled`` - or, with a KKT
+    residual below 1e-4, ``successful`` - and ``strict`` refuses a stalled end with a larger one."""
+    v, J = ev.checked(x)
+    if record_final:
+        rec.record(x, v[0], v[1:].max(), final=True, evaluations=ev.evaluations, jacobians=ev.jacobians,
+                   rejected=False)
+    kkt = fitted_multipliers(np.asarray(x), J, v[1:], *problem.space.log_bounds())[1]
+    viol = float(max(0.0, v[1:].max()))
+    result = RESULTS.successful if converged or kkt < 1e-4 else RESULTS.stalled
+    if viol > FEASIBILITY_TOL:
+        result = RESULTS.infeasible
+    out = solution(problem, x, v, J, solver=solver, result=result, message=message, history=rec.history,
+                   counts=ev.counts(iterations, rec.seconds), solver_multipliers=solver_multipliers)
+    if result is RESULTS.infeasible or (strict and result is RESULTS.stalled):
+        raise OptimizationError(f"{solver} did not converge: {message} (objective {out.objective:.6g}, max violation "
+                                f"{viol:.3g}, KKT residual {kkt:.3g}); last design {out.design}")
+    return out
+
+
+class _ScipySolver(AbstractSolver):
+    maxiter: int = 200
+    tol: float = 1e-10
+    #: also stop at the first feasible iterate (max violation <= 1e-9) whose KKT residual is at or below this
+    kkt_stop: float | None = None
+    #: refuse a feasible end the solver did not report converged unless its KKT residual is below 1e-4
+    strict: bool = True
+
+    @abc.abstractmethod
+    def _minimize(self, fun, jac, cons, cons_jac, x0, lo, hi, callback):
+        """(scipy result, solver multipliers (scaled like the objective))."""
+
+    def _polish(self, ev, res, fun, jac, cons, cons_jac, lo, hi, callback):
+        return res
+
+    def run(self, problem, x0=None, callbacks=(), checkpoint=None, resume=False):
+        space = problem.space
+        ev = Evaluator(problem)
+        rec = Recorder(problem, self.name, callbacks, checkpoint, resume)
+        if rec.resumed is not None:
+            x0 = rec.resumed["x"]
+        x0 = space.x0() if x0 is None else np.asarray(x0, dtype=float)
+        lo, hi = space.log_bounds()
+        scale = max(abs(float(ev.checked(x0)[0][0])), 1e-12)  # SLSQP's first step is the raw gradient
+        s = lambda v: v / np.concatenate([[scale], np.ones(v.shape[0] - 1)]).reshape((-1,) + (1,) * (v.ndim - 1))  # noqa: E731
+
+        def record(x):
+            e = ev.point(x)
+            return rec.record(x, e.value[0], e.value[1:].max(), evaluations=ev.evaluations, jacobians=ev.jacobians,
+                              rejected=e.rejected)
+
+        if not rec.history:
+            record(x0)
+        stopped = []
+
+        def callback(intermediate_result):
+            x = np.asarray(intermediate_result.x)
+            record(x)
+            if self.kkt_stop is not None:
+                v, J = ev.value_and_jacobian(x)
+                if not ev.point(x).rejected and max(0.0, v[1:].max()) <= 1e-9:
+                    if fitted_multipliers(x, J, v[1:], lo, hi)[1] <= self.kkt_stop:
+                        stopped.append(x)
+                        raise StopIteration
+
+        fun, jac = (lambda x: s(ev.value(x))[0]), (lambda x: s(ev.value_and_jacobian(x)[1])[0])
+        cons, cons_jac = (lambda x: s(ev.value(x))[1:]), (lambda x: s(ev.value_and_jacobian(x)[1])[1:])
+        res, lam = self._minimize(fun, jac, cons, cons_jac, x0, lo, hi, callback)
+        if not stopped:
+            res = self._polish(ev, res, fun, jac, cons, cons_jac, lo, hi, callback)
+        x = np.asarray(stopped[-1] if stopped else res.x)
+        message = f"KKT residual <= {self.kkt_stop:g} at a feasible iterate" if stopped else str(res.message)
+        return _finish(problem, ev, rec, x, solver=self.name, converged=bool(stopped) or bool(res.success),
+                       message=message, iterations=int(res.nit), strict=self.strict,
+                       solver_multipliers=None if lam is None else scale * np.asarray(lam, dtype=float))
+
+
+class SLSQP(_ScipySolver):
+    """scipy's SLSQP with exact Jacobians; a stall next to the optimum ("Positive directional derivative",
+    mode 8) is restarted (at most twice) and, still a hair outside the feasible set, projected onto the
+    active constraints (:func:`restore_feasibility`).
+
+    Arguments:
+        maxiter: iterations per SLSQP run.
+        tol: SLSQP's ``ftol``.
+        kkt_stop: stop at the first feasible iterate with a KKT residual at or below it (None: off).
+        strict: raise on a stalled end whose KKT residual is above 1e-4.
+    """
+
+    name: ClassVar[str] = "SLSQP"
+
+    def _minimize(self, fun, jac, cons, cons_jac, x0, lo, hi, callback):
+        c = [{"type": "ineq", "fun": lambda x: -cons(x), "jac": lambda x: -cons_jac(x)}]
+        res = scipy.optimize.minimize(fun, x0, jac=jac, method="SLSQP", bounds=list(zip(lo, hi)), constraints=c,
+                                      callback=callback, options={"ftol": self.tol, "maxiter": self.maxiter})
+        return res, getattr(res, "multipliers", None)
+
+    def _polish(self, ev, res, fun, jac, cons, cons_jac, lo, hi, callback):
+        for _ in range(2):
+            v0 = np.max(cons(np.asarray(res.x)), initial=0.0)
+            if res.status != 8 or v0 <= 1e-6:
+                break
+            again, lam = self._minimize(fun, jac, cons, cons_jac, np.asarray(res.x), lo, hi, callback)
+            if np.max(cons(np.asarray(again.x)), initial=0.0) > v0:
+                break
+            again.nit, again.multipliers = int(res.nit) + int(again.nit), lam
+            res = again
+        if res.status == 8:
+            xr = restore_feasibility(ev, np.asarray(res.x), lo, hi)
+            if xr is not None:
+                res.x, res.message = xr, f"{res.message}; then projected onto the active constraints"
+        return res
+
+
+class TrustConstr(_ScipySolver):
+    """scipy's trust-constr (BFGS Hessians) with exact Jacobians. Arguments as for :class:`SLSQP`."""
+
+    name: ClassVar[str] = "trust-constr"
+
+    def _minimize(self, fun, jac, cons, cons_jac, x0, lo, hi, callback):
+        nlc = scipy.optimize.NonlinearConstraint(cons, -np.inf, 0.0, jac=cons_jac, hess=scipy.optimize.BFGS())
+        res = scipy.optimize.minimize(fun, x0, jac=jac, hess=scipy.optimize.BFGS(), method="trust-constr",
+                                      bounds=scipy.optimize.Bounds(lo, hi), constraints=[nlc], callback=callback,
+                                      options={"gtol": self.tol, "xtol": self.tol, "maxiter": self.maxiter})
+        return res, np.abs(np.asarray(res.v[0], dtype=float))
+
+
+def restore_feasibility(ev: Evaluator, x, lo, hi, steps: int = 4, tol: float = 1e-9, max_violation: float = 1e-3):
+    """A point next to ``x`` that meets every constraint to ``tol`` (None if none found): minimum-norm
+    Gauss-Newton steps on the constraints that are active or violated (c > -ACTIVE_TOL), free variables
+    only, clipped to the bounds. For SLSQP ends that stall a hair outside the feasible set; a start more
+    than ``max_violation`` outside is left alone."""
+    v, J = ev.value_and_jacobian(x)
+    if ev.point(x).rejected or not 0.0 < v[1:].max() <= max_violation:
+        return None
+    for _ in range(steps):
+        c = v[1:]
+        act = c > -ACTIVE_TOL
+        f = free(x, lo, hi)
+        if not act.any() or not f.any():
+            return None
+        dx = np.linalg.lstsq(J[1:][act][:, f], -c[act], rcond=None)[0]
+        x = x.copy()
+        x[f] = np.clip(x[f] + dx, lo[f], hi[f])
+        v, J = ev.value_and_jacobian(x)
+        if ev.point(x).rejected:
+            return None
+        if v[1:].max() <= tol:
+            return x
+    return None
+
+
+class AugmentedLagrangian(AbstractSolver):
+    """The Powell-Hestenes-Rockafellar augmented Lagrangian in pure JAX (optax L-BFGS inner loop), one
+    compiled outer iteration at a time so every one is checkpointed (see ``_auglag``).
+
+    Arguments:
+        outer: outer iterations (fixed).
+        inner: at most this many L-BFGS steps per outer iteration.
+        penalty: the initial penalty r.
+    """
+
+    outer: int = 12
+    inner: int = 100
+    penalty: float = 1000.0
+    name: ClassVar[str] = "auglag"
+
+    def run(self, problem, x0=None, callbacks=(), checkpoint=None, resume=False):
+        lo, hi = problem.space.log_bounds()
+        rec = Recorder(problem, self.name, callbacks, checkpoint, resume)
+        init, step = outer_iteration(problem.evaluate, lo, hi, self.inner, self.penalty)
+        x0 = jnp.asarray(problem.space.x0() if x0 is None else x0, dtype=jnp.float64)
+        carry = init(x0) if rec.resumed is None else tuple(jnp.asarray(s) for s in rec.resumed["state"])
+        step = jax.jit(step)
+        for j in range(len(rec.history), self.outer):
+            carry, info = step(carry, jnp.asarray(float(j)))
+            info = {k: np.asarray(v) for k, v in info.items()}
+            if not np.all(np.isfinite(np.asarray(carry[0]))) or not np.isfinite(info["objective"]):
+                raise OptimizationError(f"augmented Lagrangian: non-finite iterate at outer iteration {j}")
+            rec.record(carry[0], info["objective"], info["max_violation"], final=j + 1 == self.outer,
+                       state=[np.asarray(s).tolist() for s in carry], inner_iterations=int(info["inner"]),
+                       penalty=float(info["penalty"]))
+        ev = Evaluator(problem)
+        nc = len(problem.constraint_names())
+        return _finish(problem, ev, rec, np.asarray(carry[0]), solver=self.name, converged=True,
+                       message="fixed outer iterations", iterations=self.outer, strict=True,
+                       solver_multipliers=np.asarray(carry[1])[:nc], record_final=False)
