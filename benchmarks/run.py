@@ -42,7 +42,7 @@ import scipy.linalg
 
 import railsusp_jax as rs
 from railsusp_jax.control import K_O_RHO, care, close_loop, lqr_design, lqr_weights
-from railsusp_jax.design import CoDesignProblem
+from railsusp_jax.design import CoDesignProblem, IdealActuator, Store
 from railsusp_jax.metrics import ride_indices
 from railsusp_jax.model import active_plant
 from railsusp_jax.simulate import FOH_BLOCK, simulate
@@ -202,7 +202,7 @@ def batch_cost(repeat, chunk=16) -> dict:
 
 def iteration_cost(repeat) -> dict:
     """One Jacobian of [objective, constraints] (what an SLSQP iteration evaluates) vs value_and_grad."""
-    prob = CoDesignProblem((rs.bundled_track("section1"),), rs.VehicleParams(), "rho", eta=0.35, mu=0.0)
+    prob = CoDesignProblem((rs.bundled_track("section1"),), rs.VehicleParams(), "rho", IdealActuator(eta=0.35), Store(mu=0.0))
     x = np.asarray(prob.space.x0())
     vg = jax.jit(jax.value_and_grad(lambda z: prob.vector(z)[0]))
     vg(jnp.asarray(x))

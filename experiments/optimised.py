@@ -15,12 +15,14 @@
 import dataclasses
 
 import jax.numpy as jnp
+import types
+
 import numpy as np
 
 import railsusp_jax as rs
 from railsusp_jax.control import K_O_RHO, SwitchingSettings
-from railsusp_jax.design import (CoDesignProblem, DesignSpace, OptimizationError, optimize_guarded, pareto_front,
-                                 problem_solver, solve)
+from railsusp_jax.design import (SLSQP, AugmentedLagrangian, CoDesignProblem, DesignSpace, ElectromechanicalActuator,
+                                 GuardedProblem, IdealActuator, OptimizationError, Pareto, Store, optimize)
 from railsusp_jax.studies import (TrackClass, md_table, passive_study, robustness_table, run_codesign, run_design_map,
                                   run_ensemble, save_figure, save_json, write_csv)
 from railsusp_jax.track import BUNDLED
@@ -49,8 +51,8 @@ def run(out_dir, quick=False, progress=print):
     for n in (BUNDLED[:1] if quick else BUNDLED):
         progress(f"ideal actuator, eta 35 %, mu 0: optimising on {n}")
         others = [tracks[m] for m in BUNDLED if m != n] if n == "section1" else []
-        r = run_codesign([tracks[n]], p, eta=0.35, mu=0.0, vary="rho", validate=others, out=out_dir / f"ideal_{n}",
-                         exact_check=True)
+        r = run_codesign(CoDesignProblem([tracks[n]], p, "rho", IdealActuator(eta=0.35), Store(mu=0.0)),
+                         validate=others, out=out_dir / f"ideal_{n}")
         per[n] = r
         t = r["per_track"][n]
         pas = passive_study(p, tracks[n])
@@ -77,16 +79,16 @@ def run(out_dir, quick=False, progress=print):
     lam_s = per["section1"]["constraints"]["W[section1]"]["multiplier"]
     if quick:
         probq = CoDesignProblem((_head(tracks["section1"], 400.0, "section1-400m"),), p, space)
-        rq = solve(probq, 0.35, 0.0)
+        rq = optimize(probq)
         prob_al, x_s_al, s_al, lam_s = probq, rq.x, rq.objective, rq.solver_multipliers[0]
     else:
         prob_al, x_s_al = prob1, x_s
     progress("augmented Lagrangian (optax L-BFGS, jit) on " + prob_al.track_names[0])
-    al = problem_solver(prob_al)(jnp.asarray(space.x0()), 0.35, 0.0, 0.0)
-    agree = {"track": prob_al.track_names[0], "objective_slsqp": s_al, "objective_auglag": float(al["objective"]),
-             "max_abs_log_design_difference": float(np.max(np.abs(np.asarray(al["x"]) - x_s_al))),
-             "energy_multiplier_slsqp": float(lam_s), "energy_multiplier_auglag": float(al["multipliers"][0]),
-             "auglag_max_violation": float(np.max(np.maximum(np.asarray(al["c"]), 0.0)))}
+    al = optimize(prob_al, AugmentedLagrangian())
+    agree = {"track": prob_al.track_names[0], "objective_slsqp": s_al, "objective_auglag": al.objective,
+             "max_abs_log_design_difference": float(np.max(np.abs(np.asarray(al.x) - x_s_al))),
+             "energy_multiplier_slsqp": float(lam_s), "energy_multiplier_auglag": float(al.solver_multipliers[0]),
+             "auglag_max_violation": al.max_violation}
     data["slsqp_vs_auglag"] = agree
     md.append(f"\n**SLSQP vs augmented Lagrangian ({agree['track']})**: objective "
               f"{agree['objective_slsqp']:.6f} vs {agree['objective_auglag']:.6f} mm/s^2; largest |difference| of "
@@ -108,8 +110,8 @@ def run(out_dir, quick=False, progress=print):
     # 3: Pareto front
     budgets = [-5.0, 0.0, 20.0] if quick else [-10.0, -5.0, 0.0, 5.0, 10.0, 20.0, 40.0]
     progress(f"Pareto front: {len(budgets)} energy budgets")
-    front = pareto_front(prob1, budgets, 0.35, 0.0, x0=x_s)
-    # pareto_front: an OptimizeResult per budget, or {"budget_J", "infeasible", "message"} where none is feasible
+    front = [pt.solution if pt.solution is not None else {"budget_J": pt.budget_J}
+             for pt in optimize(prob1, Pareto(tuple(budgets)), x0=x_s).points]
     infeasible = [r["budget_J"] for r in front if isinstance(r, dict)]
     fr = [[b, r.objective, 10.0 * r.c[0] + b, r.solver_multipliers[0]] for b, r in zip(budgets, front)
           if not isinstance(r, dict)]
@@ -143,8 +145,8 @@ def run(out_dir, quick=False, progress=print):
         em_vary, em_iter = "rho13,rho4,k_t,n,r_arm", 160
     progress(f"electromechanical, mu 15 %: one design for {len(em_tracks)} tracks (46-state loop)")
     try:
-        em = run_codesign(em_tracks, p, actuator_model="electromechanical", eta=0.35, mu=0.15, vary=em_vary,
-                          maxiter=em_iter, validate=[], out=out_dir / "electromechanical", exact_check=False)
+        em = run_codesign(CoDesignProblem(em_tracks, p, em_vary, ElectromechanicalActuator(), Store(mu=0.15)),
+                          SLSQP(maxiter=em_iter, strict=False), validate=[], out=out_dir / "electromechanical")
         erows = []
         for n, t in em["per_track"].items():
             pp = em["paper_design"]["per_track"][n]
@@ -180,14 +182,20 @@ def run(out_dir, quick=False, progress=print):
     g_track = tracks["section1"].crop(0.0, g_len)
     g_set = SwitchingSettings(mu=0.15)
     progress(f"guarded law: K_o's weights on the first {g_len:g} m of section1 (ideal actuator, mu 15 %)")
-    g = optimize_guarded(p, g_track, g_set, maxiter=4 if quick else 8, progress=progress)
+    g_prob = GuardedProblem(g_track, p, g_set)
+    g_sol = optimize(g_prob, SLSQP(maxiter=4 if quick else 8, tol=1e-9, strict=False), callbacks=[lambda e: progress(
+        f"guarded design: iteration {e['iteration']}: y_ca {e['objective']:.4f} mm/s^2 ({e['seconds']:.0f} s)")])
+    g_end, g_start = g_prob.report(g_sol.x), g_prob.report(g_prob.space.x0())
+    g = types.SimpleNamespace(design=g_sol.design, objective=g_sol.objective, final_storage_J=g_end["final_storage_J"],
+                              max_rise_J=g_end["max_rise_J"], start=g_start, iterations=g_sol.stats.iterations,
+                              message=g_sol.message, seconds=g_sol.stats.seconds)
     data["guarded_design"] = {"design": g.design, "objective": g.objective, "final_storage_J": g.final_storage_J,
                               "max_rise_J": g.max_rise_J, "paper_K_o": g.start, "iterations": g.iterations,
                               "message": g.message, "seconds": g.seconds}
     md.append(f"\n**K_o's weights for the guarded law** (scenario A', ideal actuator eta 35 %, mu 15 %, first "
               f"{g_len:g} m of section1, E_ini = E_th = -50 J, ceiling E_th + {g_set.guard_margin_J:g} J): minimise "
               "the guarded y_ca over rho1 = rho3 and rho4 subject to a final storage <= E_ini, exact Jacobians "
-              "through the diffrax loop (`railsusp_jax.design.optimize_guarded`).\n")
+              "through the diffrax loop (`optimize(GuardedProblem(...), SLSQP(...))`).\n")
     md.append(md_table(["design", "rho1 = rho3", "rho4", "guarded y_ca (mm/s^2)", "final storage (J)",
                         "max rise above E_th (J)"],
                        [["paper K_o", K_O_RHO[0], K_O_RHO[3], g.start["objective"], g.start["final_storage_J"],
@@ -204,9 +212,9 @@ def run(out_dir, quick=False, progress=print):
     n_grid = 10 if quick else 50
     progress(f"design map: {n_grid} x {n_grid} (eta, mu) by continuation on r = (1 - mu)(1 - eta)/(1 + eta) "
              f"({dm_track.name})")
-    dm = run_design_map([dm_track], p, vary="rho", axes=(f"eta=0.05:0.5:{n_grid}", f"mu=0:0.5:{n_grid}"),
-                        out=out_dir / "design_map", force=True, check_points=2 if quick else 5, seed=7,
-                        progress=progress)
+    dm = run_design_map(CoDesignProblem([dm_track], p, "rho", IdealActuator(eta=0.35), Store(mu=0.0)),
+                        np.linspace(0.05, 0.5, n_grid), np.linspace(0.0, 0.5, n_grid), out=out_dir / "design_map",
+                        force=True, check_points=2 if quick else 5, seed=7, progress=progress)
     data["design_map"] = {k: dm[k] for k in ("eta", "mu", "objective", "solves", "map_seconds",
                                               "interpolation_error_bound", "directly_solved_points",
                                               "independent_checks", "paper_design_work_ratio")}

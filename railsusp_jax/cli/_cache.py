@@ -15,7 +15,7 @@ from pathlib import Path
 
 import jax
 
-from .._programs import enable_program_cache
+from .. import _programs
 
 
 def enable_compilation_cache() -> str | None:
@@ -29,5 +29,6 @@ def enable_compilation_cache() -> str | None:
     jax.config.update("jax_compilation_cache_dir", d)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    enable_program_cache(d)
+    if _programs.DEFAULT_CACHE.directory != Path(d):  # the same folder: keep its source hash and probes
+        _programs.set_default_cache(_programs.ProgramCache(d))
     return d

@@ -6,10 +6,11 @@ import sys
 
 import numpy as np
 
-from ..design import OptimizationError
-from ..studies import (default_validation, ensemble_text, parse_ensemble, run_codesign, run_design_map, run_ensemble,
-                       run_spectral_design, spectral_text, summary_text)
-from ..track import resolve_track
+from ..design import (SLSQP, AugmentedLagrangian, CoDesignProblem, DesignSpace, ElectromechanicalActuator,
+                      Eq17Actuator, IdealActuator, OptimizationError, SpectralProblem, Store, TrustConstr)
+from ..studies import run_codesign, run_design_map, run_ensemble, run_spectral_design
+from ..studies._ensemble import TrackClass
+from ..track import BUNDLED, PSD_NAMES, resolve_track
 from ._common import (actuator, emit, finite, json_parent, nonneg_int, parse_band, positive, positive_int, track_meta,
                       unit_interval, vehicle, vehicle_parent)
 
@@ -111,6 +112,154 @@ def _map_text(res: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def parse_axis(spec: str) -> tuple[str, np.ndarray]:
+    """'eta=0.05:0.5:50' -> ('eta', 50 values from 0.05 to 0.5 inclusive); 'mu=0.1' -> one value."""
+    name, sep, rng = spec.partition("=")
+    name = name.strip()
+    if not sep or name not in ("eta", "mu"):
+        raise ValueError(f"--design-map: {spec!r} is not eta=LO:HI:N or mu=LO:HI:N")
+    parts = rng.split(":")
+    try:
+        if len(parts) == 1:
+            vals = np.array([float(parts[0])])
+        elif len(parts) == 3:
+            lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
+            if n < 1 or n > 1000:
+                raise ValueError
+            if not lo <= hi:
+                raise ValueError
+            vals = np.linspace(lo, hi, n)
+        else:
+            raise ValueError
+    except ValueError:
+        raise ValueError(f"--design-map: {spec!r}: expected {name}=LO:HI:N with LO <= HI and 1 <= N <= 1000, "
+                         f"or {name}=VALUE") from None
+    if not np.all(np.isfinite(vals)) or vals.min() < 0 or vals.max() >= 1:
+        raise ValueError(f"--design-map: {name} values must lie in [0, 1), got {spec!r}")
+    return name, vals
+
+
+def parse_ensemble(spec: str) -> TrackClass:
+    """'german-low:realisations=16:length=2500[:rms=1:band=3:80]' -> TrackClass."""
+    tokens = [t.strip() for t in spec.split(":")]
+    psd, items = tokens[0], []
+    for t in tokens[1:]:
+        if "=" in t or not items:
+            items.append(t)
+        else:  # band=3:80 - the upper wavelength follows its own colon
+            items[-1] += ":" + t
+    if psd not in PSD_NAMES:
+        raise ValueError(f"--ensemble: unknown PSD {psd!r}; expected one of {', '.join(PSD_NAMES)}")
+    kw = {}
+    for it in items:
+        key, _, val = it.partition("=")
+        try:
+            if key == "realisations":
+                kw["realisations"] = int(val)
+                if not 2 <= kw["realisations"] <= 1024:
+                    raise ValueError
+            elif key == "length":
+                kw["length_m"] = float(val)
+                if not 10.0 <= kw["length_m"] <= 1e6:
+                    raise ValueError
+            elif key == "rms":
+                kw["rms_mm"] = float(val)
+                if not 0 < kw["rms_mm"] <= 100:
+                    raise ValueError
+            elif key == "band":
+                lo, hi = (float(v) for v in val.split(":"))
+                if not 0.5 <= lo < hi <= 1e4:
+                    raise ValueError
+                kw["band_m"] = (lo, hi)
+            else:
+                raise ValueError(f"--ensemble: unknown key {key!r}; expected realisations, length, rms, band")
+        except ValueError as e:
+            if str(e).startswith("--ensemble"):
+                raise
+            raise ValueError(f"--ensemble: {it!r}: expected realisations=2..1024, length=10..1e6 (m), "
+                             "rms=(0, 100] (mm), band=LMIN:LMAX with 0.5 <= LMIN < LMAX (m)") from None
+    if "realisations" not in kw or "length_m" not in kw:
+        raise ValueError("--ensemble: give PSD:realisations=N:length=L (optionally :rms=MM:band=LMIN:LMAX)")
+    return TrackClass(psd, **kw)
+
+
+def summary_text(res: dict) -> str:
+    d = res["design"]
+    warn = "" if res["solver"]["success"] else (f"WARNING: the solver stopped without convergence "
+                                                 f"({res['solver']['message']}); the point is feasible\n")
+    lines = [f"{warn}optimum ({res['solver']['method']}, {res['solver']['iterations']} iterations, "
+             f"{res['solver']['seconds']:.1f} s): objective {res['objective']:.4f} "
+             f"(paper design {res['paper_design']['objective']:.4f}, {res['improvement_over_paper_pct']:+.2f} %)",
+             "design: " + ", ".join(f"{k} = {v:.5g}" for k, v in d.items()),
+             "active constraints: " + (", ".join(res["active"]) or "none")
+             + (f"; at bounds: {', '.join(res['at_bounds'])}" if res["at_bounds"] else ""),
+             f"KKT residual {res['kkt_residual']:.2e}"]
+    for name, t in res["per_track"].items():
+        lines.append(f"  {name}: y_ca {t['ride']['yca']:.2f} mm/s^2 ({t['improvement_over_passive_pct']['yca']:.1f} % "
+                     f"below passive), W {t['W_J']:+.3f} J")
+    for name, t in res.get("robustness", {}).items():
+        lines.append(f"  unseen {name}: y_ca {t['ride']['yca']:.2f} mm/s^2, W {t['W_J']:+.3f} J "
+                     f"(paper design {t['paper_design']['W_J']:+.3f} J)")
+    if res.get("note"):
+        lines.append(f"note: {res['note']}")
+    return "\n".join(lines) + "\n"
+
+
+def ensemble_text(res: dict) -> str:
+    v = res["validation"]
+    e, s = v["ensemble"], v["single_realisation"]
+    tc = res["track_class"]
+    return (f"ensemble design over {tc['realisations']} realisations of {tc['psd']} ({tc['length_m']:g} m, "
+            f"{res['energy_constraint']}): objective {res['objective']:.4f} ({res['solver']['iterations']} iterations, "
+            f"{res['solver']['seconds']:.1f} s)\n"
+            "design: " + ", ".join(f"{k} = {x:.5g}" for k, x in res["design"].items()) + "\n"
+            f"on {e['realisations']} fresh realisations: ensemble self-powered on {e['self_powered']} "
+            f"({100 * e['self_powered_share']:.1f} %, worst W {e['worst_W_J']:+.2f} J), single-realisation optimum on "
+            f"{s['self_powered']} ({100 * s['self_powered_share']:.1f} %, worst W {s['worst_W_J']:+.2f} J); ride cost "
+            f"{e['ride_cost_over_single_pct']:+.2f} % over the single-realisation optimum\n"
+            f"note: {res['note']}\n")
+
+
+def spectral_text(res: dict) -> str:
+    c = res["time_domain_check"]
+    s = c["spectral"]
+    w = res["warm_start"]
+    return (f"spectral optimum ({res['psd']}, RMS {res['rms_mm']:g} mm, band {res['band_m'][0]:g}-{res['band_m'][1]:g} m): "
+            f"expected y_ca {res['objective']:.4f} mm/s^2 at "
+            + (f"E[W] / (E+ + |E-|) <= -{res['energy_margin']:g}" if res.get("energy_margin") else "E[W] <= 0")
+            + f" ({res['iterations']} iterations, "
+            f"{res['seconds']:.2f} s)\n"
+            "design: " + ", ".join(f"{k} = {x:.5g}" for k, x in res["design"].items()) + "\n"
+            f"time domain, {c['realisations']} realisations of {c['length_m']:g} m: mean y_ca {s['mean_yca_mm_s2']:.3f} "
+            f"({100 * c['yca_relative_difference']:+.2f} % vs expected), self-powered on {s['self_powered']}/"
+            f"{s['realisations']}, mean W/(E+ + |E-|) {s['W_ratio_mean']:+.4f} (sd {s['W_ratio_std']:.4f}), worst W "
+            f"{s['worst_W_J']:+.2f} J\n"
+            f"as a warm start on {w['track']}: {w['from_spectral']['iterations']} iterations "
+            f"({w['from_spectral']['seconds']:.1f} s) vs {w['from_paper_K_o']['iterations']} from K_o "
+            f"({w['from_paper_K_o']['seconds']:.1f} s), objective {w['from_spectral']['objective']:.5f} vs "
+            f"{w['from_paper_K_o']['objective']:.5f}\nnote: {res['note']}\n")
+ACTUATORS = {"ideal": lambda args: IdealActuator(eta=args.eta), "eq17": lambda args: Eq17Actuator(),
+             "electromechanical": lambda args: ElectromechanicalActuator()}
+SOLVERS = {"SLSQP": SLSQP, "trust-constr": TrustConstr}
+
+
+def solver_of(args):
+    """The solver object of --method (--maxiter for the scipy ones)."""
+    if args.method == "auglag":
+        return AugmentedLagrangian()
+    return SOLVERS[args.method](maxiter=args.maxiter, strict=False)
+
+
+def space_of(args) -> DesignSpace:
+    return DesignSpace.from_spec(args.vary, actuator(args), args.bounds)
+
+
+def problem_of(args, p, tracks, **kw) -> CoDesignProblem:
+    """The co-design problem the options describe."""
+    return CoDesignProblem(tuple(tracks), p, space_of(args), ACTUATORS[args.actuator](args), Store(mu=args.mu),
+                           objective=args.objective, **kw)
+
+
 def _design_map(args, p, tracks) -> int:
     if args.resume:
         raise ValueError("--design-map: --resume is not supported (a map takes seconds; run it again)")
@@ -118,11 +267,17 @@ def _design_map(args, p, tracks) -> int:
         raise ValueError(f"--design-map needs --budget 0 (got {args.budget:g} J): only W <= 0 reduces to A+/A- <= r")
     if args.method != "SLSQP":
         raise ValueError("--design-map: the continuation uses SLSQP (drop --method)")
+    grid = {"eta": np.array([args.eta]), "mu": np.array([args.mu])}
+    for spec in args.design_map:
+        name, vals = parse_axis(spec)
+        grid[name] = vals
+    if args.actuator != "ideal" and any(s.strip().startswith("eta") for s in args.design_map):
+        raise ValueError(f"--design-map: the {args.actuator} actuator's energy W = E+ - (1 - mu) E- does not "
+                         "depend on eta; give mu=LO:HI:N only")
+    problem = problem_of(args, p, tracks)
     return _study(args, "design map", lambda progress: run_design_map(
-        tracks, p, actuator_model=args.actuator, eta=args.eta, mu=args.mu, vary=args.vary, bounds=args.bounds,
-        objective=args.objective, actuator=actuator(args), axes=args.design_map, out=args.out, force=args.force,
-        check_points=args.check_points, seed=args.seed, nodes=args.map_nodes, tol=args.map_tol, progress=progress),
-        _map_text)
+        problem, grid["eta"], grid["mu"], out=args.out, force=args.force, check_points=args.check_points,
+        seed=args.seed, nodes=args.map_nodes, tol=args.map_tol, progress=progress), _map_text)
 
 
 def _ensemble(args, p) -> int:
@@ -134,21 +289,33 @@ def _ensemble(args, p) -> int:
         raise ValueError("--ensemble and --design-map: one at a time")
     tc = parse_ensemble(args.ensemble)
     return _study(args, "ensemble design", lambda progress: run_ensemble(
-        tc, p, eta=args.eta, mu=args.mu, vary=args.vary, bounds=args.bounds, objective=args.objective,
-        constraint=args.ensemble_constraint, validation=args.validate_realisations, out=args.out, force=args.force,
-        progress=progress, maxiter=args.maxiter), ensemble_text)
+        tc, p, space=DesignSpace.from_spec(args.vary, None, args.bounds), actuator=IdealActuator(eta=args.eta),
+        store=Store(mu=args.mu), objective=args.objective, constraint=args.ensemble_constraint,
+        validation=args.validate_realisations, solver=SLSQP(maxiter=args.maxiter), out=args.out, force=args.force,
+        progress=progress), ensemble_text)
 
 
 def _spectral(args, p) -> int:
     if args.actuator != "ideal":
         raise ValueError("--domain spectral: the ideal actuator only (eq 14 with --eta, --mu)")
     if args.budget != 0.0:
-        raise ValueError(f"--domain spectral needs --budget 0 (got {args.budget:g} J)")
+        raise ValueError(f"--domain spectral bounds the expected energy ratio: --budget must be 0 (got {args.budget:g} J)")
+    problem = SpectralProblem(args.psd, args.band, args.rms, p, DesignSpace.from_spec(args.vary, None, args.bounds),
+                              IdealActuator(eta=args.eta), Store(mu=args.mu), objective=args.objective,
+                              points=args.points, energy_margin=args.energy_margin)
     return _study(args, "spectral design", lambda progress: run_spectral_design(
-        args.psd, p, rms_mm=args.rms, band_m=args.band, eta=args.eta, mu=args.mu, vary=args.vary, bounds=args.bounds,
-        objective=args.objective, points=args.points, check=args.check_realisations, length_m=args.check_length,
-        out=args.out, force=args.force, progress=progress, maxiter=args.maxiter, energy_margin=args.energy_margin),
-        spectral_text)
+        problem, check=args.check_realisations, length_m=args.check_length, solver=SLSQP(maxiter=args.maxiter),
+        out=args.out, force=args.force, progress=progress), spectral_text)
+
+
+def _validation(args, names) -> list:
+    if args.validate is None:
+        vnames = [n for n in BUNDLED if n not in names]
+    elif args.validate.strip().lower() == "none":
+        vnames = []
+    else:
+        vnames = [n.strip() for n in args.validate.split(",") if n.strip()]
+    return [resolve_track(n) for n in vnames]
 
 
 def run(args) -> int:
@@ -168,13 +335,10 @@ def run(args) -> int:
     tracks = [resolve_track(n) for n in names]
     if args.design_map is not None:  # a map has no validation tracks
         return _design_map(args, p, tracks)
-    if args.validate is None:
-        vnames = default_validation(names)
-    elif args.validate.strip().lower() == "none":
-        vnames = []
-    else:
-        vnames = [n.strip() for n in args.validate.split(",") if n.strip()]
-    validate = [resolve_track(n) for n in vnames]
+    validate = _validation(args, names)
+    if args.resume and args.out is None:
+        raise ValueError("--resume needs --out (the folder holding checkpoint.json)")
+    problem = problem_of(args, p, tracks, budget=args.budget)
 
     def progress(e):
         if not args.quiet:
@@ -182,10 +346,8 @@ def run(args) -> int:
                   f"{e['max_violation']:.2e} ({e['seconds']:.1f} s)", file=sys.stderr, flush=True)
 
     try:
-        res = run_codesign(tracks, p, actuator_model=args.actuator, eta=args.eta, mu=args.mu, vary=args.vary,
-                           bounds=args.bounds, objective=args.objective, budget=args.budget, method=args.method,
-                           maxiter=args.maxiter, validate=validate, out=args.out, resume=args.resume,
-                           progress=progress, actuator=actuator(args), force=args.force)
+        res = run_codesign(problem, solver_of(args), validate=validate, out=args.out, resume=args.resume,
+                           force=args.force, callbacks=[progress])
     except KeyboardInterrupt:
         where = f"; resume with --resume --out {args.out}" if args.out else " (no --out: nothing saved)"
         print(f"railsusp: optimize interrupted{where}", file=sys.stderr)
@@ -197,3 +359,5 @@ def run(args) -> int:
         res["per_track"][t.name]["track"] = track_meta(t)
     emit(res, args.json, summary_text(res))
     return 0
+
+

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from ..control import SwitchingSettings
+from ..control import CONTROLLERS, SwitchingSettings
+from ..model import ActuatorParams
 from ..metrics import comfort_indices
 from ..studies import case_json, run_case
 from ..track import resolve_track
@@ -73,12 +74,18 @@ def run(args) -> int:
     track = resolve_track(args.track)
     sw = SwitchingSettings(E_ini=args.E_ini, E_th=args.E_th, hysteresis_J=args.hysteresis, ramp_time_s=args.ramp_time,
                            mu=args.mu, eta=args.eta, guard_margin_J=args.guard_margin, guard_width_J=args.guard_width)
-    res = run_case(track, p, controller=args.controller, engine=args.engine, rho=args.rho, eta=args.eta,
-                   mu=args.mu, actuator=args.actuator, act=actuator(args), substeps=args.substeps,
+    em = args.actuator == "electromechanical"
+    if em and args.controller == "passive":
+        raise ValueError("--actuator electromechanical needs --controller lqr, switching or guarded")
+    if not em and (args.voltage_limit is not None or args.current_limit is not None):
+        raise ValueError("--voltage-limit/--current-limit need --actuator electromechanical")
+    res = run_case(track, p, controller=CONTROLLERS[args.controller](), engine=args.engine, rho=args.rho,
+                   eta=args.eta, mu=args.mu, act=(actuator(args) or ActuatorParams()) if em else None,
+                   substeps=args.substeps,
                    voltage_limit=args.voltage_limit, current_limit=args.current_limit, switching=sw)
     out = case_json(res)
     out["track"] = track_meta(track)
-    if res.controller not in ("switching", "guarded") and res.actuator == "ideal" and res.sim is not None:
+    if not res.controller.switching and not em and res.sim is not None:
         out["comfort"] = comfort_indices(res.sim)
     emit(out, args.json, _text(out, args, track, p))
     return 0

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import jax
 
+from ..control import CONTROLLERS
 from ..studies import _distributed, run_sweep, save_figure, save_json, write_csv
 from ..track import resolve_track
 from ._common import (emit, energy_parent, json_parent, positive_int, track_meta, vehicle, vehicle_parent)
@@ -85,7 +86,8 @@ def run(args) -> int:
     p = vehicle(args)
     track = resolve_track(args.track)
     devices = jax_devices(args.devices)
-    res = run_sweep(args.spec, track, p, controller=args.controller, actuator=args.actuator, eta=args.eta,
+    res = run_sweep(args.spec, track, p, controller=CONTROLLERS[args.controller](),
+                    electromechanical=args.actuator == "electromechanical", eta=args.eta,
                     mu=args.mu, chunk=args.chunk, devices=devices, process_slice=part)
     res["track"] = track_meta(track)
     res["devices"] = len(devices) if devices else 1

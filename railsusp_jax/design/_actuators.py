@@ -31,6 +31,12 @@ from ..metrics import actuator_duty, electrical_energy, electrical_signals, ener
 RPM = 60.0 / (2.0 * np.pi)
 
 
+def work_ratio_bound(eta, mu):
+    """r(eta, mu) = (1 - mu)(1 - eta) / (1 + eta): W <= 0 iff A+/A- <= r (ideal actuator, eq 14)."""
+    eta, mu = np.asarray(eta, dtype=float), np.asarray(mu, dtype=float)
+    return (1.0 - mu) * (1.0 - eta) / (1.0 + eta)
+
+
 class Store(eqx.Module):
     """The energy store: ``mu`` (0 <= mu < 1) is the share of regenerated energy lost on the way in."""
 
@@ -114,8 +120,6 @@ class IdealActuator(AbstractActuator):
         return "r", (lambda s: ((1.0 - s) / (1.0 + s), 0.0)), (lambda s: (-2.0 / (1.0 + s) ** 2, 0.0))
 
     def grid_s(self, etas, mus):
-        from ._continuation import work_ratio_bound
-
         return work_ratio_bound(*np.meshgrid(etas, mus, indexing="ij"))
 
 

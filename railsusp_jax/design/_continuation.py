@@ -32,6 +32,7 @@ import equinox as eqx
 import numpy as np
 import scipy.interpolate
 
+from ._actuators import work_ratio_bound  # noqa: F401  (re-exported: the map's axis)
 from ._solution import RESULTS, OptimizationError
 from ._solvers import SLSQP, AbstractSolver
 
@@ -43,12 +44,6 @@ class MapStats(NamedTuple):
     seconds: float
     error_bound: float
     direct: int
-
-
-def work_ratio_bound(eta, mu):
-    """r(eta, mu) = (1 - mu)(1 - eta) / (1 + eta): W <= 0 iff A+/A- <= r (ideal actuator, eq 14)."""
-    eta, mu = np.asarray(eta, dtype=float), np.asarray(mu, dtype=float)
-    return (1.0 - mu) * (1.0 - eta) / (1.0 + eta)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,28 +1,24 @@
 """Studies layer: the scenarios of Section VI (A/B/C) as typed cases, batched sweeps (and
 their multi-device / multi-process runs), exact sensitivities, co-design runs with
-baselines and robustness, and the reproduction of the paper's tables and figures.
-The co-design names load the design layer (scipy.optimize, optax) on first use."""
+baselines and robustness, design maps, ensemble and spectral designs, and the reproduction
+of the paper's tables and figures. The co-design names load the design layer (scipy.optimize,
+optax) on first use."""
 
 import importlib as _importlib
 
-from ._batch import (bundled_padded, em_result, em_study, lqr_result, lqr_study, passive_result, passive_studies,
-                     passive_study,
-                     summarise)
+from ._batch import em_result, em_study, lqr_result, lqr_study, passive_result, passive_studies, passive_study, summarise
 from ._calibration import (PAPER_TARGETS, TABLE2_ETAS, TABLE2_MU, TABLE2_W, Calibration, StandInTarget,
-                           calibrate_stand_in, legacy_stand_in, paper_eta_at_zero_W, paper_implied_works,
-                           stand_in_responses, stress_track)
-from ._cases import ACTUATORS, CONTROLLERS, CaseResult, case_json, run_case
+                           calibrate_stand_in, paper_eta_at_zero_W, paper_implied_works, stand_in_responses,
+                           stress_track)
+from ._cases import CaseResult, case_json, run_case
 from ._report import SYNTHETIC_NOTE, md_table, save_figure, save_json, synthetic_note, write_csv
 from ._sensitivity import OUTPUT_KEYS, PARAM_KEYS, default_theta, ride_and_energy, sensitivity
 from ._sweep import batched_runner, parse_spec, run_batch, run_sweep
 
-_CODESIGN = {"default_validation": ("_codesign", "default_validation"), "read_result": ("_codesign", "read_result"),
-             "run_codesign": ("_codesign", "run"), "summary_text": ("_codesign", "summary_text"),
-             "write_outputs": ("_codesign", "write_outputs"), "run_design_map": ("_design_map", "run_design_map"),
-             "parse_axis": ("_design_map", "parse_axis"), "TrackClass": ("_ensemble", "TrackClass"),
-             "parse_ensemble": ("_ensemble", "parse_ensemble"), "run_ensemble": ("_ensemble", "run_ensemble"),
-             "robustness_table": ("_ensemble", "robustness_table"), "ensemble_text": ("_ensemble", "ensemble_text"),
-             "run_spectral_design": ("_ensemble", "run_spectral_design"), "spectral_text": ("_ensemble", "spectral_text")}
+_CODESIGN = {"run_codesign": ("_codesign", "run"), "run_design_map": ("_design_map", "run_design_map"),
+             "TrackClass": ("_ensemble", "TrackClass"), "run_ensemble": ("_ensemble", "run_ensemble"),
+             "robustness_table": ("_ensemble", "robustness_table"),
+             "run_spectral_design": ("_ensemble", "run_spectral_design")}
 
 
 def __getattr__(name):
@@ -31,12 +27,9 @@ def __getattr__(name):
         return getattr(_importlib.import_module(f".{mod}", __name__), attr)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
+
 __all__ = [
-    "bundled_padded", "em_result", "em_study", "lqr_result", "lqr_study", "passive_result", "passive_studies", "passive_study",
-    "summarise", "PAPER_TARGETS", "TABLE2_ETAS", "TABLE2_MU", "TABLE2_W", "Calibration", "StandInTarget",
-    "calibrate_stand_in", "legacy_stand_in", "paper_eta_at_zero_W", "paper_implied_works", "stand_in_responses", "stress_track", "ACTUATORS", "CONTROLLERS", "CaseResult", "case_json", "run_case",
-    "default_validation", "read_result", "run_codesign", "summary_text", "write_outputs", "run_design_map", "parse_axis", "TrackClass", "parse_ensemble", "run_ensemble", "robustness_table", "ensemble_text", "run_spectral_design", "spectral_text",
-    "SYNTHETIC_NOTE", "md_table", "save_figure", "save_json", "synthetic_note", "write_csv",
-    "OUTPUT_KEYS", "PARAM_KEYS", "default_theta", "ride_and_energy", "sensitivity",
-    "batched_runner", "parse_spec", "run_batch", "run_sweep",
+    "run_case", "CaseResult", "case_json", "passive_study", "lqr_study", "em_study", "summarise",
+    "run_sweep", "sensitivity", "calibrate_stand_in", "stand_in_responses", "stress_track",
+    "run_codesign", "run_design_map", "TrackClass", "run_ensemble", "run_spectral_design",
 ]

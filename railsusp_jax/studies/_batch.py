@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 
 from .._programs import Program
-from ..control import build_system
+from ..control import LQR, Passive, build_system
 from ..metrics import DEFAULT_SUBSTEPS, actuator_duty, electrical_works, mechanical_works, ride_indices
 from ..model import ActuatorParams, VehicleParams
 from ..simulate import Simulation, simulate
@@ -28,21 +28,21 @@ from ..track import BUNDLED, bundled_track, pad_to_common
 @partial(jax.jit, static_argnames=("engine",))
 def passive_result(p: VehicleParams, track, engine: str = "auto") -> Simulation:
     """The passive vehicle over ``track`` (compiled once per track length)."""
-    system, _ = build_system(p, "passive")
+    system, _ = build_system(p, Passive())
     return simulate(system, track, engine=engine)
 
 
 @partial(jax.jit, static_argnames=("engine",))
 def lqr_result(p: VehicleParams, track, rho, engine: str = "auto") -> Simulation:
     """Ideal-actuator LQR run with weights rho (OutputWeights or rho1..rho4)."""
-    system, _ = build_system(p, "lqr", rho)
+    system, _ = build_system(p, LQR(), rho)
     return simulate(system, track, engine=engine)
 
 
 @partial(jax.jit, static_argnames=("substeps",))
 def em_result(p: VehicleParams, act: ActuatorParams, track, rho, substeps: int = DEFAULT_SUBSTEPS) -> Simulation:
     """Electromechanical run (46-state linear loop, FOH) with weights rho."""
-    system, _ = build_system(p, "lqr", rho, act)
+    system, _ = build_system(p, LQR(), rho, act)
     return simulate(system, track, substeps=substeps)
 
 
@@ -70,11 +70,11 @@ _STUDY = Program("study", _study)
 
 def passive_study(p, track) -> dict:
     """:func:`summarise` of the passive run."""
-    return _STUDY(p, track, None, None, controller="passive", substeps=1)
+    return _STUDY(p, track, None, None, controller=Passive(), substeps=1)
 
 
 _PASSIVE_STUDIES = Program("passive_studies", lambda p, tracks: [
-    summarise(simulate(build_system(p, "passive")[0], t)) for t in tracks])
+    summarise(simulate(build_system(p, Passive())[0], t)) for t in tracks])
 
 
 def passive_studies(p, tracks) -> list[dict]:
@@ -83,11 +83,11 @@ def passive_studies(p, tracks) -> list[dict]:
 
 
 def lqr_study(p, track, rho) -> dict:
-    return _STUDY(p, track, jnp.asarray(rho, dtype=jnp.float64), None, controller="lqr", substeps=1)
+    return _STUDY(p, track, jnp.asarray(rho, dtype=jnp.float64), None, controller=LQR(), substeps=1)
 
 
 def em_study(p, act, track, rho, substeps: int = DEFAULT_SUBSTEPS) -> dict:
-    return _STUDY(p, track, jnp.asarray(rho, dtype=jnp.float64), act, controller="lqr", substeps=substeps)
+    return _STUDY(p, track, jnp.asarray(rho, dtype=jnp.float64), act, controller=LQR(), substeps=substeps)
 
 
 _PADDED: dict = {}

@@ -13,7 +13,7 @@ import dataclasses
 import jax.numpy as jnp
 import numpy as np
 
-from ..control import (K_FRUGAL_RHO, OutputWeights, SwitchingSettings, build_system, check_riccati, lqr_weights,
+from ..control import (LQR, AbstractController, Passive, K_FRUGAL_RHO, OutputWeights, SwitchingSettings, build_system, check_riccati, lqr_weights,
                        switching_system)
 from ..metrics import (DEFAULT_SUBSTEPS, LONG_SAMPLES, RAD_S_TO_RPM, RIDE_UNITS, ActuatorDuty, Deflections,
                        EnergyFlows, RideIndices, Works, actuator_duty, critical_speed, deflections, electrical_energy,
@@ -25,9 +25,6 @@ from ..model import ActuatorParams, VehicleParams
 from ..simulate import Simulation, diffrax_simulator, simulate
 from ..track import Track
 
-CONTROLLERS = ("passive", "lqr", "switching", "guarded")
-ACTUATORS = ("ideal", "electromechanical")
-
 
 @dataclasses.dataclass(frozen=True)
 class CaseResult:
@@ -37,8 +34,8 @@ class CaseResult:
     zdot), ``electrical`` the electrical energy int v_a i_a, ``storage`` the storage
     level W(t) = E_ini + consumed energy as (t, W) and, for switching, ``blend`` lambda_s(t)."""
 
-    controller: str
-    actuator: str
+    controller: AbstractController
+    actuator: str  #: the JSON actuator_model: "ideal" or "electromechanical"
     sim: Simulation | None  #: None for a long track run in chunks (metrics.long_run_summary)
     ride: RideIndices
     deflections: Deflections
@@ -64,7 +61,7 @@ class CaseResult:
 
 def _passive_case(p, track, *, engine):
     """One compiled program: the passive run, its ride and deflections, and A (for the stability check)."""
-    system = build_system(p, "passive")[0]
+    system = build_system(p, Passive())[0]
     sim = simulate(system, track, engine=engine)
     return sim, ride(sim), deflections(sim), system.A
 
@@ -72,7 +69,7 @@ def _passive_case(p, track, *, engine):
 def _lqr_case(p, track, weights, actuator, voltage_limit, current_limit, eta, mu, *, substeps, engine):
     """One compiled program per case: build the loop (one Riccati solve), run it, and every metric
     the case reports (ride, deflections, works, energy and its history, actuator duty)."""
-    system, sol = build_system(p, "lqr", weights, actuator, voltage_limit=voltage_limit, current_limit=current_limit)
+    system, sol = build_system(p, LQR(), weights, actuator, voltage_limit=voltage_limit, current_limit=current_limit)
     em, limited = actuator is not None, hasattr(system, "lin")  # limited: the saturated (nonlinear) loop
     A = system.lin.A if limited else system.A
     simulator = diffrax_simulator(rtol=1e-8, atol=1e-10) if limited else None
@@ -114,44 +111,43 @@ def require_covers_vehicle(track: Track, p: VehicleParams) -> None:
                          f"{span:.2f} m behind wheelset 1); give a track longer than {span:.2f} m")
 
 
-def run_case(track: Track, p: VehicleParams, controller: str = "passive", engine: str = "auto", rho=None,
-             eta: float = 0.35, mu: float = 0.0, actuator: str = "ideal", act: ActuatorParams | None = None,
+def run_case(track: Track, p: VehicleParams, controller: AbstractController | None = None, engine: str = "auto",
+             rho=None, eta: float = 0.35, mu: float = 0.0, act: ActuatorParams | None = None,
              substeps: int | None = None, voltage_limit=None, current_limit=None,
              switching: SwitchingSettings | None = None, rho_frugal=None) -> CaseResult:
-    """Simulate one case. Scenarios of Section VI: A = ``controller="switching"``,
-    B = ``"lqr"`` (K_o only, with its storage history), C = ``"passive"``; A' = ``"guarded"``
-    (eq 18 with the energy guard of :mod:`railsusp_jax.control`)."""
-    if controller not in CONTROLLERS:
-        raise ValueError(f"unknown controller {controller!r}; expected one of {CONTROLLERS}")
-    if actuator not in ACTUATORS:
-        raise ValueError(f"unknown actuator {actuator!r}; expected 'ideal' or 'electromechanical'")
-    em = actuator == "electromechanical"
+    """Simulate one case. Scenarios of Section VI: A = :class:`~railsusp_jax.control.Switching`,
+    B = :class:`~railsusp_jax.control.LQR` (K_o only, with its storage history), C =
+    :class:`~railsusp_jax.control.Passive`; A' = :class:`~railsusp_jax.control.Guarded` (eq 18 with the
+    energy guard). ``act``: the electromechanical actuator (None: the ideal one)."""
+    controller = Passive() if controller is None else controller
+    if not isinstance(controller, AbstractController):
+        raise ValueError(f"controller: expected a controller object (Passive(), LQR(), ...), got {controller!r}")
+    em = act is not None
     require_covers_vehicle(track, p)
-    act = (ActuatorParams() if act is None else act) if em else None
     settings = SwitchingSettings() if switching is None else switching
     eng = "foh" if engine == "auto" else engine
     sub = (DEFAULT_SUBSTEPS if em else 1) if substeps is None else substeps
-    n_samples = (len(track.distance) - 1) * (1 if controller == "passive" else sub) + 1
+    n_samples = (len(track.distance) - 1) * (sub if controller.has_gain else 1) + 1
     if n_samples > LONG_SAMPLES:
-        if controller in ("switching", "guarded") or voltage_limit is not None or current_limit is not None or eng == "diffrax":
+        if controller.switching or voltage_limit is not None or current_limit is not None or eng == "diffrax":
             raise ValueError(f"track {track.name!r}: {n_samples} samples; the diffrax engine (switching, limits) "
                              f"keeps the whole run in memory and takes at most {LONG_SAMPLES}: crop the track "
                              "(Track.crop) or use the FOH cases (passive, lqr) that run long tracks in chunks")
         return _long_case(track, p, controller, rho, eta, mu, act, sub, settings)
-    if controller == "passive":
+    if not controller.has_gain:
         if em:
-            raise ValueError("--actuator electromechanical needs --controller lqr, switching or guarded")
+            raise ValueError("actuator: the electromechanical actuator needs an LQR, switching or guarded controller")
         sim, r, d, A = _PASSIVE(p, track, engine=engine)
-        _require_stable(A, "the passive vehicle", p)
+        _require_passive_stable(A, p)
         _check_finite(sim, "the passive simulation")
-        return CaseResult("passive", actuator, sim, r, d, float(p.speed), eng)
+        return CaseResult(controller, "ideal", sim, r, d, float(p.speed), eng)
     w = OutputWeights.of(rho)
-    if controller in ("switching", "guarded"):
+    if controller.switching:
         return _switching_case(track, p, act, settings, w, OutputWeights.of(rho_frugal) if rho_frugal is not None
-                               else None, 1 if substeps is None else substeps, guarded=controller == "guarded")
+                               else None, 1 if substeps is None else substeps, controller)
     limited = voltage_limit is not None or current_limit is not None
     if limited and not em:
-        raise ValueError("--voltage-limit/--current-limit need --actuator electromechanical")
+        raise ValueError("voltage_limit: voltage and current limits need the electromechanical actuator")
     o = _LQR(p, track, w, act, voltage_limit, current_limit, eta, mu, substeps=sub, engine=engine)
     sim = o["sim"]
     # host-side Riccati diagnostics of the one solve (raises RiccatiError on a bad one)
@@ -162,26 +158,30 @@ def run_case(track: Track, p: VehicleParams, controller: str = "passive", engine
     t = sim.valid(np.asarray(o["t"]))
     W_t = sim.valid(np.asarray(o["W_t"]))
     if not em:
-        return CaseResult("lqr", actuator, sim, o["ride"], o["deflections"], float(p.speed), eng, sub, w, eta, mu,
+        return CaseResult(controller, "ideal", sim, o["ride"], o["deflections"], float(p.speed), eng, sub, w, eta, mu,
                           energy=o["energy"], storage=(t, settings.E_ini + W_t), settings=settings, closed_loop=cl)
     cl.update(_actuator_modes(eig), note="eigenvalues of the unsaturated (linear) loop" if limited else "linear loop")
-    return CaseResult("lqr", actuator, sim, o["ride"], o["deflections"], float(p.speed),
+    return CaseResult(controller, "electromechanical", sim, o["ride"], o["deflections"], float(p.speed),
                       "diffrax" if limited else "foh", sub, w, eta, mu, energy=o["energy"], electrical=o["electrical"],
                       duty=o["duty"], actuator_params=act, storage=(t, settings.E_ini + W_t), settings=settings,
                       closed_loop=cl, limits={"voltage_V": voltage_limit, "current_A": current_limit},
                       works=o["works"], equivalent_eta=float(o["equivalent_eta"]))
 
 
-def _require_stable(A, what: str, p) -> np.ndarray:
-    """Eigenvalues of A; an unstable vehicle or loop is refused (for the passive vehicle with its critical speed)."""
+def _require_passive_stable(A, p) -> np.ndarray:
+    """Eigenvalues of the passive vehicle's A; an unstable vehicle is refused with its critical speed."""
+    vc = critical_speed(p) if np.max(np.linalg.eigvals(np.asarray(A)).real) >= 0 else None
+    hint = (f"its linear critical speed is {vc:.1f} m/s; use a lower speed" if vc is not None
+            else "its critical speed is outside 5-500 m/s")
+    return _require_stable(A, "the passive vehicle", p, hint)
+
+
+def _require_stable(A, what: str, p, hint: str | None = None) -> np.ndarray:
+    """Eigenvalues of A; an unstable vehicle or loop is refused."""
     eig = np.linalg.eigvals(np.asarray(A))
     if np.max(eig.real) >= 0:
-        if what == "the passive vehicle":
-            vc = critical_speed(p)
-            hint = (f"its linear critical speed is {vc:.1f} m/s; use a lower --speed" if vc is not None
-                    else "its critical speed is outside 5-500 m/s")
-        else:
-            hint = "check the weights" + (", PI gains and actuator parameters" if "electromechanical" in what else "")
+        if hint is None:
+            hint = "check the weights" + (", PI gains and actuator parameters" if what.startswith("the electro") else "")
         raise UnstableSystemError(f"{what} is unstable at V = {float(p.speed):g} m/s (max Re = "
                                   f"{np.max(eig.real):.4g} 1/s): {hint}; the run would mean nothing")
     return eig
@@ -198,15 +198,15 @@ def _long_case(track, p, controller, rho, eta, mu, act, substeps, settings) -> C
     """A case on a track too long to keep the run in memory: metrics.long_run_summary (chunks, state
     carried across); ``sim`` is None and the storage history has one point per chunk."""
     em = act is not None
-    if controller == "passive":
+    if not controller.has_gain:
         if em:
-            raise ValueError("--actuator electromechanical needs --controller lqr, switching or guarded")
-        system, sol = build_system(p, "passive")
-        _require_stable(system.A, "the passive vehicle", p)
+            raise ValueError("actuator: the electromechanical actuator needs an LQR, switching or guarded controller")
+        system, sol = build_system(p, Passive())
+        _require_passive_stable(system.A, p)
         s = long_run_summary(system, track, substeps=1)
-        return CaseResult("passive", "ideal", None, s.ride, s.deflections, float(p.speed), "foh-chunked")
+        return CaseResult(controller, "ideal", None, s.ride, s.deflections, float(p.speed), "foh-chunked")
     w = OutputWeights.of(rho)
-    system, sol = build_system(p, "lqr", w, act)
+    system, sol = build_system(p, LQR(), w, act)
     diag = check_riccati(*lqr_weights(sol.plant, sol.weights), sol.S)
     eig = _require_stable(system.A, f"the {'electromechanical ' if em else ''}closed loop", p)
     s = long_run_summary(system, track, substeps=substeps, actuator=act)
@@ -218,29 +218,30 @@ def _long_case(track, p, controller, rho, eta, mu, act, substeps, settings) -> C
     cl = {"max_real_part": float(np.max(eig.real)), "riccati_residual": diag["residual"]}
     if not em:
         W_t = np.concatenate([[0.0], np.asarray(eq14_from_works(wc[:, 0], wc[:, 1], eta, mu).W)])
-        return CaseResult("lqr", "ideal", None, s.ride, s.deflections, float(p.speed), "foh-chunked", substeps, w,
+        return CaseResult(controller, "ideal", None, s.ride, s.deflections, float(p.speed), "foh-chunked", substeps, w,
                           eta, mu, energy=eq14_from_works(s.works.plus, s.works.minus, eta, mu),
                           storage=(t, settings.E_ini + W_t), settings=settings, closed_loop=cl, works=s.works)
     W_t = np.concatenate([[0.0], np.asarray(electrical_from_works(wc[:, 2], wc[:, 3], mu).W)])
     cl.update(_actuator_modes(eig), note="linear loop")
     elec = electrical_from_works(s.electrical.plus, s.electrical.minus, mu)
-    return CaseResult("lqr", "electromechanical", None, s.ride, s.deflections, float(p.speed), "foh-chunked", substeps,
+    return CaseResult(controller, "electromechanical", None, s.ride, s.deflections, float(p.speed), "foh-chunked", substeps,
                       w, eta, mu, energy=eq14_from_works(s.works.plus, s.works.minus, eta, mu), electrical=elec,
                       duty=s.duty, actuator_params=act, storage=(t, settings.E_ini + W_t), settings=settings,
                       closed_loop=cl, limits={"voltage_V": None, "current_A": None}, works=s.works,
                       equivalent_eta=float(equivalent_eta(elec.W, s.works.plus, s.works.minus, mu)))
 
 
-def _switching_case(track, p, act, settings, w_o, w_f, substeps, guarded=False) -> CaseResult:
+def _switching_case(track, p, act, settings, w_o, w_f, substeps, controller) -> CaseResult:
     # the storage is an ODE state (exact quadrature): no substeps needed for the energy; the adaptive
     # solver resolves the 200-300 Hz actuator modes between the 5 ms samples itself
+    guarded = controller.guarded
     system = switching_system(p, w_o, w_f, settings, act, guarded=guarded)
     sim, r, d, t, finite = _SWITCHING(system, track, substeps=substeps)
     if not bool(finite):
         raise NumericalError(f"the {'guarded' if guarded else 'switching'} simulation produced non-finite values "
                              "(unstable loop or solver failure)")
     t = np.asarray(t)
-    return CaseResult("guarded" if guarded else "switching", "electromechanical" if act is not None else "ideal", sim, r, d, float(p.speed), "diffrax", substeps, w_o, settings.eta, settings.mu,
+    return CaseResult(controller, "electromechanical" if act is not None else "ideal", sim, r, d, float(p.speed), "diffrax", substeps, w_o, settings.eta, settings.mu,
                       actuator_params=act, storage=(t, np.asarray(sim["storage_J"])),
                       blend=np.asarray(sim["lambda_s"]), settings=settings,
                       weights_frugal=OutputWeights.of(K_FRUGAL_RHO if w_f is None else w_f))
@@ -249,24 +250,24 @@ def _switching_case(track, p, act, settings, w_o, w_f, substeps, guarded=False) 
 def case_json(r: CaseResult) -> dict:
     """The JSON of ``railsusp simulate --json`` (paper units: mm/s^2, mrad/s^2, mm, J)."""
     out = {"ride": r.ride.paper_units(), "ride_units": dict(RIDE_UNITS), "deflection": r.deflections.paper_units()}
-    if r.controller == "passive":
-        out.update(controller="passive", engine=r.engine, speed_m_s=r.speed)
+    if not r.controller.has_gain:
+        out.update(controller=r.controller.name, engine=r.engine, speed_m_s=r.speed)
         return out
-    if r.controller in ("switching", "guarded"):
+    if r.controller.switching:
         s = r.settings
         out.update(storage_report(r.storage[0], r.storage[1], r.blend, s.E_th))
-        if r.controller == "guarded":
+        if r.controller.guarded:
             g = np.asarray(r.sim["guard_level"])
             out["guard"] = {"margin_J": float(s.guard_margin_J), "width_J": float(s.guard_width_J),
                             "ceiling_J": float(s.E_th + s.guard_margin_J), "time_share_active": float(np.mean(g > 0.5)),
                             "max_rise_above_E_th_J": float(np.max(r.storage[1]) - s.E_th)}
-        out.update({"controller": r.controller, "scenario": "A'" if r.controller == "guarded" else "A", "actuator_model": r.actuator, "engine": "diffrax",
+        out.update({"controller": r.controller.name, "scenario": "A'" if r.controller.guarded else "A", "actuator_model": r.actuator, "engine": "diffrax",
                     "substeps": r.substeps, "speed_m_s": r.speed,
                     "settings": {k: float(getattr(s, k)) for k in SwitchingSettings.__dataclass_fields__},
                     "rho_o": list(r.weights.to_dict().values()), "rho_p": list(r.weights_frugal.to_dict().values())})
         return out
     rho = r.weights.to_dict()
-    if r.actuator == "ideal":
+    if r.actuator_params is None:
         out["energy"] = r.energy.to_dict()
         out.update({"controller": "lqr", "engine": r.engine, "speed_m_s": r.speed, "rho": rho, "eta": r.eta,
                     "mu": r.mu, "closed_loop": dict(r.closed_loop)})

@@ -14,123 +14,84 @@ from pathlib import Path
 
 import numpy as np
 
-from ..design import CoDesignProblem, DesignSpace, Limits, continuation_map, solve
-from ..design import ENERGY_SCALE_J, OptimizationError, endpoint_vectors, work_ratio_bound
-from ..model import VehicleParams
+from ..design import SLSQP, Continuation, CoDesignProblem, OptimizationError, optimize
+from ..design._continuation import endpoint_vectors, work_ratio_bound
+from ..design._problem import ENERGY_SCALE_J
 from ._report import SYNTHETIC_NOTE, finite_or_none, save_figure, save_json, write_csv
-
-
-def parse_axis(spec: str) -> tuple[str, np.ndarray]:
-    """'eta=0.05:0.5:50' -> ('eta', 50 values from 0.05 to 0.5 inclusive); 'mu=0.1' -> one value."""
-    name, sep, rng = spec.partition("=")
-    name = name.strip()
-    if not sep or name not in ("eta", "mu"):
-        raise ValueError(f"--design-map: {spec!r} is not eta=LO:HI:N or mu=LO:HI:N")
-    parts = rng.split(":")
-    try:
-        if len(parts) == 1:
-            vals = np.array([float(parts[0])])
-        elif len(parts) == 3:
-            lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
-            if n < 1 or n > 1000:
-                raise ValueError
-            if not lo <= hi:
-                raise ValueError
-            vals = np.linspace(lo, hi, n)
-        else:
-            raise ValueError
-    except ValueError:
-        raise ValueError(f"--design-map: {spec!r}: expected {name}=LO:HI:N with LO <= HI and 1 <= N <= 1000, "
-                         f"or {name}=VALUE") from None
-    if not np.all(np.isfinite(vals)) or vals.min() < 0 or vals.max() >= 1:
-        raise ValueError(f"--design-map: {name} values must lie in [0, 1), got {spec!r}")
-    return name, vals
 
 
 def _ko_work_ratio(problem: CoDesignProblem):
     """A+/A- (ideal) or E+/E- (electromechanical, eq17) of the paper's design on each track."""
     iw = [i for i, n in enumerate(problem.constraint_names()) if n.startswith("W[")]
-    if problem.actuator_model == "ideal":  # W = A+ - A- + eta (A+ + A-) at mu = 0
-        w0, w1 = (v[1:][iw] * ENERGY_SCALE_J for v in endpoint_vectors(problem, problem.space.x0(), "eta",
-                                                                          {"eta": 0.0, "mu": 0.0}))
+    x0 = problem.space.x0()
+    if problem.actuator.depends_on_eta:  # W = A+ - A- + eta (A+ + A-) at mu = 0
+        w0, w1 = (v[1:][iw] * ENERGY_SCALE_J for v in endpoint_vectors(problem, x0, "eta", {"eta": 0.0, "mu": 0.0}))
         ap = w1 / 2.0
         return ap / (ap - w0)
-    w0, w1 = (v[1:][iw] * ENERGY_SCALE_J for v in endpoint_vectors(problem, problem.space.x0(), "mu",
-                                                                      {"eta": problem.eta, "mu": 0.0}))
+    w0, w1 = (v[1:][iw] * ENERGY_SCALE_J for v in endpoint_vectors(problem, x0, "mu", {"eta": None, "mu": 0.0}))
     return w1 / (w1 - w0)  # E+ / E- from W(mu=0) = E+ - E-, W(mu=1) = E+
 
 
-def run_design_map(tracks, p: VehicleParams | None = None, *, actuator_model="ideal", eta=0.35, mu=0.0,
-                   vary="rho", bounds=None, objective="yca", actuator=None, axes=(), out=None, force=False,
-                   check_points: int = 0, seed: int = 0, nodes: int = 17, tol: float = 2e-5, progress=None,
-                   limits: Limits | None = None) -> dict:
-    """Best design for every (eta, mu) of the grid (``axes``: specs for :func:`parse_axis`); JSON-ready.
+def _independent_checks(problem, m, check_points: int, seed: int, say) -> list:
+    """``check_points`` grid points (seeded) solved again by independent optimize runs from the paper's design."""
+    checks = []
+    rng = np.random.default_rng(seed)
+    for k in rng.choice(m.objective.size, size=min(check_points, m.objective.size), replace=False):
+        i, j = np.unravel_index(k, m.objective.shape)
+        e, u = float(m.etas[i]), float(m.mus[j])
+        tc = time.time()
+        try:
+            r = optimize(problem.at(eta=e, mu=u), SLSQP())
+            y, x = r.objective, r.x
+        except OptimizationError as exc:
+            y, x = np.nan, None
+            say(f"check at eta {e:.4f}, mu {u:.4f}: {exc}")
+        d = {"eta": e, "mu": u, "s": float(m.s[i, j]), "map": finite_or_none(m.objective[i, j]),
+             "optimize": finite_or_none(y), "relative_difference": finite_or_none(
+                 abs(m.objective[i, j] - y) / abs(y)) if np.isfinite(y) else None,
+             "max_abs_dlogx": None if x is None else float(np.max(np.abs(m.x[i, j] - x))),
+             "seconds": time.time() - tc}
+        checks.append(d)
+        say(f"independent optimize at eta {e:.4f}, mu {u:.4f}: " + (
+            f"{y:.6f} vs map {m.objective[i, j]:.6f} (relative difference {d['relative_difference']:.1e})"
+            if d["relative_difference"] is not None else f"no converged optimum (map {m.objective[i, j]:.6f})"))
+    return checks
+
+
+def run_design_map(problem: CoDesignProblem, etas, mus, *, out=None, force: bool = False, check_points: int = 0,
+                   seed: int = 0, nodes: int = 17, tol: float = 2e-5, progress=None) -> dict:
+    """Best design of ``problem`` for every (eta, mu) of the grid ``etas x mus``; JSON-ready.
 
     ``check_points``: that many grid points (seeded) solved again by independent ``optimize`` runs
-    from the paper's design, and compared with the map."""
-    p = VehicleParams() if p is None else p
-    grid = {"eta": np.array([eta]), "mu": np.array([mu])}
-    for spec in axes:
-        name, vals = parse_axis(spec)
-        grid[name] = vals
+    from the paper's design, and compared with the map; ``progress(str)`` per solve."""
     if out is not None and not force and (Path(out) / "design_map.json").exists():
-        raise ValueError(f"{out}: holds a design map (design_map.json); --force overwrites it")
-    space = DesignSpace.from_spec(vary, actuator, bounds)
-    problem = CoDesignProblem(tuple(tracks), p, space, actuator_model=actuator_model, objective=objective,
-                              limits=limits or Limits(), eta=eta, mu=mu, budget=0.0)
-    if actuator_model != "ideal" and any(s.strip().startswith("eta") for s in axes):
-        raise ValueError(f"--design-map: the {actuator_model} actuator's energy W = E+ - (1 - mu) E- does not "
-                         "depend on eta; give mu=LO:HI:N only")
+        raise ValueError(f"out: {out} holds a design map (design_map.json); force=True overwrites it")
+    say = progress or (lambda s: None)
     t0 = time.time()
-    m = continuation_map(problem, grid["eta"], grid["mu"], nodes=nodes, tol=tol, progress=progress)
+    m = optimize(problem, Continuation(etas, mus, nodes=nodes, tol=tol),
+                 callbacks=[lambda e: say(e["message"])])
     ko = _ko_work_ratio(problem)
-    checks = []
-    if check_points:
-        rng = np.random.default_rng(seed)
-        flat = rng.choice(m.objective.size, size=min(check_points, m.objective.size), replace=False)
-        for k in flat:
-            i, j = np.unravel_index(k, m.objective.shape)
-            e, u = float(m.etas[i]), float(m.mus[j])
-            tc = time.time()
-            try:
-                r = solve(problem, e, u, 0.0)
-                y, x = r.objective, r.x
-            except OptimizationError as exc:
-                y, x = np.nan, None
-                if progress is not None:
-                    progress(f"check at eta {e:.4f}, mu {u:.4f}: {exc}")
-            d = {"eta": e, "mu": u, "s": float(m.s[i, j]), "map": finite_or_none(m.objective[i, j]),
-                 "optimize": finite_or_none(y), "relative_difference": finite_or_none(
-                     abs(m.objective[i, j] - y) / abs(y)) if np.isfinite(y) else None,
-                 "max_abs_dlogx": None if x is None else float(np.max(np.abs(m.x[i, j] - x))),
-                 "seconds": time.time() - tc}
-            checks.append(d)
-            if progress is not None:
-                progress(f"independent optimize at eta {e:.4f}, mu {u:.4f}: " + (
-                    f"{y:.6f} vs map {m.objective[i, j]:.6f} (relative difference {d['relative_difference']:.1e})"
-                    if d["relative_difference"] is not None else f"no converged optimum (map {m.objective[i, j]:.6f})"))
-    seconds = time.time() - t0
-    axis = m.axis
+    checks = _independent_checks(problem, m, check_points, seed, say) if check_points else []
     res = {
-        "axis": axis, "axis_definition": ("r = (1 - mu)(1 - eta)/(1 + eta): W <= 0 iff A+/A- <= r (eq 14)"
-                                          if axis == "r" else "1 - mu: W <= 0 iff E+/E- <= 1 - mu"),
+        "axis": m.axis, "axis_definition": ("r = (1 - mu)(1 - eta)/(1 + eta): W <= 0 iff A+/A- <= r (eq 14)"
+                                            if m.axis == "r" else "1 - mu: W <= 0 iff E+/E- <= 1 - mu"),
         "eta": m.etas.tolist(), "mu": m.mus.tolist(), "objective": [[finite_or_none(v) for v in row]
                                                                       for row in m.objective],
         "objective_definition": " + ".join(f"{w:g} * {k}" for k, w in problem.objective) + " (mm/s^2, mrad/s^2)",
         "design": {nm: [[finite_or_none(v) for v in row] for row in m.design[nm]] for nm in m.names},
-        "free_variables": list(m.names), "tracks": problem.track_names, "actuator_model": actuator_model,
-        "speed_m_s": float(p.speed),
+        "free_variables": list(m.names), "tracks": problem.track_names, "actuator_model": problem.actuator.name,
+        "speed_m_s": float(problem.p.speed),
         "nodes": [n.to_dict() for n in m.nodes], "midpoint_checks": list(m.checks),
         "interpolation_error_bound": finite_or_none(m.error_bound), "tolerance": m.tolerance,
         "directly_solved_points": int(m.direct.sum()), "infeasible_points": int(m.infeasible.sum()),
-        "solves": m.solves, "map_seconds": m.seconds, "seconds": seconds,
+        "solves": m.solves, "map_seconds": m.seconds, "seconds": time.time() - t0,
         "paper_design_work_ratio": {t: float(v) for t, v in zip(problem.track_names, ko)},
         "independent_checks": checks,
     }
     if checks:
         diffs = [c["relative_difference"] for c in checks if c["relative_difference"] is not None]
         res["independent_checks_max_relative_difference"] = max(diffs) if diffs else None
-    if any(getattr(t, "synthetic", False) for t in tracks):
+    if any(getattr(t, "synthetic", False) for t in problem.tracks):
         res["note"] = SYNTHETIC_NOTE
     if out is not None:
         write_map(Path(out), res, m)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from ..control import K_O_RHO, build_system
+from ..control import LQR, Passive, K_O_RHO, build_system
 from ..metrics import energy, ride_indices
 from ..model import VehicleParams
 from ..simulate import simulate
@@ -31,7 +31,7 @@ def ride_and_energy(theta: dict, p: VehicleParams, track, smooth_width=None) -> 
     """Ride indices (SI) and E+, E-, W (J) as differentiable functions of theta."""
     p = p.replace(speed=theta["speed"])
     rho = jnp.stack([theta["rho1"], theta["rho2"], theta["rho3"], theta["rho4"]])
-    system, _ = build_system(p, "lqr", rho)
+    system, _ = build_system(p, LQR(), rho)
     res = simulate(system, track)
     out = {k: v for k, v in ride_indices(res).items() if k in OUTPUT_KEYS + ("secondary_max", "primary_max")}
     e = energy(res, theta["eta"], theta["mu"], smooth_width)

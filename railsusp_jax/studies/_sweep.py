@@ -24,7 +24,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .._errors import NumericalError, UnstableSystemError
 from .._programs import Program
-from ..control import K_O_RHO, build_system
+from ..control import K_O_RHO, LQR, AbstractController, build_system
 from ..metrics import RIDE_KEYS, eq14_from_works, electrical_from_works
 from ..model import ACTUATOR_INFO, PARAM_INFO, ActuatorParams, VehicleParams
 from ..simulate import simulate
@@ -76,9 +76,9 @@ def _check_values(parsed) -> None:
                 raise ValueError(f"sweep {name}: values must be {rule}, got {v[bad][0]:g}")
 
 
-def _check_names(names, actuator):
+def _check_names(names, electromechanical: bool):
     known = set(RHO) | set(ENERGY_PARAMS) | set(PARAM_INFO)
-    if actuator == "electromechanical":
+    if electromechanical:
         known |= set(ACTUATOR_INFO) | {"c_eq"}
     bad = [n for n in names if n not in known]
     if bad:
@@ -94,18 +94,18 @@ def _design(p: VehicleParams, names: tuple, vals):
     return d, vp, jnp.stack([d.get(k, K_O_RHO[i]) for i, k in enumerate(RHO)])
 
 
-def _point_fn(p: VehicleParams, track, controller: str, actuator: str, names: tuple, substeps: int):
+def _point_fn(p: VehicleParams, track, controller, electromechanical: bool, names: tuple, substeps: int):
     """f(values (n_sim,)) -> dict of SI outputs for one simulated design (the one closed-loop path)."""
     keys = RIDE_KEYS + ("secondary_max", "primary_max")
 
     def f(vals):
         d, vp, rho = _design(p, names, vals)
         act = None
-        if controller != "passive" and actuator == "electromechanical":
+        if controller.has_gain and electromechanical:
             act = ActuatorParams().replace(**{k: v for k, v in d.items() if k in ACTUATOR_INFO or k == "c_eq"})
         system, _ = build_system(vp, controller, rho, act)
         out = summarise(simulate(system, track, substeps=substeps if act is not None else 1), act)
-        extra = ("A_plus", "A_minus") if controller != "passive" else ()
+        extra = ("A_plus", "A_minus") if controller.has_gain else ()
         extra += ("P_plus", "P_minus") if act is not None else ()
         # the loop's spectral abscissa: an unstable design's run means nothing and is refused on the host
         return {**{k: out[k] for k in keys + extra}, "max_real_part": jnp.max(jnp.linalg.eigvals(system.A).real)}
@@ -113,15 +113,15 @@ def _point_fn(p: VehicleParams, track, controller: str, actuator: str, names: tu
     return f
 
 
-def _batch_points(p, track, vals, *, controller, actuator, names, substeps):
-    return jax.vmap(_point_fn(p, track, controller, actuator, names, substeps))(vals)
+def _batch_points(p, track, vals, *, controller, electromechanical, names, substeps):
+    return jax.vmap(_point_fn(p, track, controller, electromechanical, names, substeps))(vals)
 
 
 #: one compiled (and, from the CLI, disk-cached) program per sweep shape
 _BATCH = Program("sweep_batch", _batch_points)
 
 
-def batched_runner(p, track, controller, actuator, names, substeps=1, devices=None):
+def batched_runner(p, track, controller, electromechanical: bool, names, substeps=1, devices=None):
     """jit(vmap(point)) and, for several devices, the sharding of its (chunk, n) input.
 
     Several devices: ``shard_map`` runs the unpartitioned per-device program on each
@@ -129,9 +129,9 @@ def batched_runner(p, track, controller, actuator, names, substeps=1, devices=No
     computation instead was seen to hang here: the matrix exponential's and the Riccati
     solve's data-dependent loops then span devices. With shard_map every loop is local.)"""
     if devices is None or len(devices) <= 1:
-        return (lambda vals: _BATCH(p, track, vals, controller=controller, actuator=actuator, names=tuple(names),
+        return (lambda vals: _BATCH(p, track, vals, controller=controller, electromechanical=electromechanical, names=tuple(names),
                                     substeps=substeps)), None
-    f_local = jax.vmap(_point_fn(p, track, controller, actuator, tuple(names), substeps))
+    f_local = jax.vmap(_point_fn(p, track, controller, electromechanical, tuple(names), substeps))
     sharding = None
     if devices is not None and len(devices) > 1:
         mesh = Mesh(np.array(devices), ("batch",))
@@ -178,28 +178,29 @@ def _refuse_meaningless(res: dict, idx, names, points, controller) -> None:
     unstable = re_max >= 0
     if np.any(unstable):
         j = int(np.flatnonzero(unstable)[0])
-        what = "the passive vehicle" if controller == "passive" else "the closed loop"
+        what = "the closed loop" if controller.has_gain else "the passive vehicle"
         raise UnstableSystemError(f"{design(j)}: {what} is unstable (max Re = {re_max[j]:.4g} 1/s); "
                                   f"{int(np.sum(unstable))} of {len(re_max)} designs affected")
     if not np.all(finite):
         raise NumericalError(f"{design(int(np.flatnonzero(~finite)[0]))}: the run produced non-finite values")
 
 
-def run_sweep(specs: list[str], track, p: VehicleParams | None = None, controller: str = "lqr",
-              actuator: str = "ideal", eta: float = 0.35, mu: float = 0.0, chunk: int = 16,
+def run_sweep(specs: list[str], track, p: VehicleParams | None = None, controller: AbstractController | None = None,
+              electromechanical: bool = False, eta: float = 0.35, mu: float = 0.0, chunk: int = 16,
               devices=None, substeps: int | None = None, process_slice: tuple[int, int] | None = None) -> dict:
     """Run a gridded sweep; returns {"params", "rows", "columns"} (ride in mm/s^2 / mrad/s^2, energy J).
 
     ``process_slice = (index, count)`` evaluates only every count-th simulated design starting
     at index (for multi-process runs, see :mod:`railsusp_jax.distributed`)."""
-    p = VehicleParams() if p is None else p
+    p, controller = VehicleParams() if p is None else p, LQR() if controller is None else controller
+    electromechanical = electromechanical and controller.has_gain
     parsed = [parse_spec(s) for s in specs]
     names = [n for n, _ in parsed]
-    _check_names(names, actuator if controller != "passive" else "ideal")
+    _check_names(names, electromechanical)
     _check_values(parsed)
     require_covers_vehicle(track, p)
-    if controller == "passive" and any(n in RHO for n in names):
-        raise ValueError("rho sweeps need --controller lqr")
+    if not controller.has_gain and any(n in RHO for n in names):
+        raise ValueError("controller: rho sweeps need the LQR controller")
     sim_axes = [(n, v) for n, v in parsed if n not in ENERGY_PARAMS]
     en_axes = {n: v for n, v in parsed if n in ENERGY_PARAMS}
     etas = en_axes.get("eta", np.array([eta]))
@@ -210,8 +211,8 @@ def run_sweep(specs: list[str], track, p: VehicleParams | None = None, controlle
     idx = np.arange(len(sim_points))
     if process_slice is not None:
         idx = idx[process_slice[0]::process_slice[1]]
-    sub = (4 if actuator == "electromechanical" else 1) if substeps is None else substeps
-    runner, sharding = batched_runner(p, track, controller, actuator, sim_names, sub, devices)
+    sub = (4 if electromechanical else 1) if substeps is None else substeps
+    runner, sharding = batched_runner(p, track, controller, electromechanical, sim_names, sub, devices)
     pts = sim_points[idx] if sim_points.shape[1] else np.zeros((len(idx), 0))
     res = run_batch(pts if len(pts) else np.zeros((1, 0)), runner, sharding, chunk) if len(idx) else {}
     _refuse_meaningless(res, idx, sim_names, sim_points, controller)
@@ -224,7 +225,7 @@ def run_sweep(specs: list[str], track, p: VehicleParams | None = None, controlle
         for e in etas:
             for m in mus:
                 row = {**base, "eta": float(e), "mu": float(m), **ride, **defl, "design_index": int(i)}
-                if controller != "passive":
+                if controller.has_gain:
                     en = eq14_from_works(float(res["A_plus"][j]), float(res["A_minus"][j]), float(e), float(m))
                     row.update(E_plus=en.E_plus, E_minus=en.E_minus, W=en.W)
                     if "P_plus" in res:
@@ -235,5 +236,5 @@ def run_sweep(specs: list[str], track, p: VehicleParams | None = None, controlle
     log_params = [s.split("=", 1)[0].strip() for s in specs if s.rstrip().endswith(":log")]
     return {"params": {n: v.tolist() for n, v in parsed}, "log_params": log_params,
             "simulated_designs": int(len(idx)),
-            "rows": rows, "columns": columns, "controller": controller, "actuator": actuator,
+            "rows": rows, "columns": columns, "controller": controller.name, "actuator": "electromechanical" if electromechanical else "ideal",
             "c_eq_moves": "screw_pitch"}
