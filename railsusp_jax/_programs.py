@@ -14,9 +14,42 @@ is ``jax.jit`` of the same function: one path either way. Called with traced arg
 (inside a caller's ``jit``, ``grad`` or ``vmap``) a Program always runs the plain function,
 so every transformation applies whether or not the disk cache is on.
 
-A program's output may be any tree of arrays, dicts, lists, tuples, None and equinox
-modules (results, systems); its skeleton (classes and static fields) is stored with the
-artefact and the output rebuilt without tracing.
+Where programs are cached is explicit state: a :class:`ProgramCache` (its directory or None,
+the compiler-option probes, the source hash). Programs use :data:`DEFAULT_CACHE`, which
+:func:`set_default_cache` replaces (the CLI sets ``ProgramCache(<cache dir>)``; read it as
+``_programs.DEFAULT_CACHE``, not through a ``from`` import, which would keep the old one).
+
+Artefact file (``<cache>/programs/<name>-<key>.jaxexport``), nothing of which is Python::
+
+    railsusp_jax program v1\\n        magic line
+    <sha256 hex of the rest>\\n       the rest: everything after this line
+    <n>\\n                            byte length of the JSON skeleton
+    <n bytes of JSON>                 {"format", "name", "key", "output": skeleton}
+    <jax.export serialisation>        exp.serialize(), read with jax.export.deserialize
+
+The skeleton describes the output tree in plain JSON (tagged lists): ``["array"]`` (a leaf),
+``["none"]``, ``["dict", {str: node}]``, ``["list", [node]]``, ``["tuple", [node]]`` and
+``["module", module_name, qualname, {field: node | ["static", value]}]``. The leaves are the
+exported function's flat outputs in the order the skeleton is walked (encoding and decoding walk
+it the same way), so no treedef is stored. Static field values are str, int, float, bool, None
+and lists and tuples of those (a tuple is stored as ``{"tuple": [...]}`` to come back a tuple).
+An output with anything else (a dict with other keys, another container or static value, a
+module class outside the rule below) is not exported: the program stays in-process (``jax.jit``),
+as for a function ``jax.export`` cannot export.
+
+Class rule (no hand-kept list): a module node is rebuilt only if its module name is
+``railsusp_jax`` or starts with ``railsusp_jax.``, that module is *already imported* (looked up in
+``sys.modules``, never imported because a file names it), its attribute path ``qualname`` leads to
+a class defined there under that name, the class is a subclass of ``equinox.Module``, and the
+skeleton's field names (and which of them are static) equal the class's dataclass fields. The
+instance is then made with ``object.__new__`` and its fields set; no constructor, ``__reduce__``
+or other code named by the file runs.
+
+A file that fails any check (magic line, checksum, header, JSON, name/key, class rule, fields,
+deserialisation, signature) is reported with a ``RuntimeWarning`` naming the file and what failed,
+and rebuilt. The checksum only detects corruption (anyone who can write the file can write a
+matching digest); the guard against planted files is the cache folder's ownership and permission
+check, and the fact that nothing read from the file is executed as Python.
 """
 
 from __future__ import annotations
@@ -24,7 +57,9 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
-import pickle
+import json
+import sys
+import warnings
 from pathlib import Path
 
 import equinox as eqx
@@ -33,89 +68,275 @@ import numpy as np
 
 from ._fileio import atomic_write
 
-_STATE: dict = {"dir": None, "source": None, "options": {}}
-
 #: XLA options of every Program (where this jaxlib knows them): the CPU backend's elemental emitters
 #: compile these programs (hundreds of small fusions around LAPACK calls) 1.5-2.5x faster than its
 #: MLIR fusion emitters; results agree to round-off (bitwise at the points compared, not everywhere:
 #: docs/performance.md, section 7)
 BASE_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
-
-def supported_options(options: dict) -> dict:
-    """The entries of ``options`` that this jax/XLA accepts (each probed once with a tiny compile:
-    an option a newer XLA dropped is left out instead of failing every program)."""
-    out = {}
-    for k, v in options.items():
-        ok = _STATE["options"].get((k, v))
-        if ok is None:
-            try:
-                jax.jit(lambda z: z + 1, compiler_options={k: v}).lower(np.float64(0.0)).compile()
-                ok = True
-            except Exception:  # "No such compile option" or a bad value
-                ok = False
-            _STATE["options"][(k, v)] = ok
-        if ok:
-            out[k] = v
-    return out
+#: first line of every artefact file
+MAGIC = b"railsusp_jax program v1"
+_FORMAT = 1
+_PACKAGE = __name__.partition(".")[0]  # "railsusp_jax"
 
 
-def enable_program_cache(directory) -> Path | None:
-    """Store exported programs under ``directory`` (None disables the disk cache)."""
-    _STATE["dir"] = None if directory is None else Path(directory)
-    return _STATE["dir"]
+class ProgramCache:
+    """Where :class:`Program` s keep their exported artefacts (``directory / "programs"``; None:
+    in-process only), with the results of the compiler-option probes and the package's source
+    hash (both computed once per cache object, on first use)."""
+
+    def __init__(self, directory=None):
+        self.directory: Path | None = None if directory is None else Path(directory)
+        #: (option, value) -> whether this jax/XLA accepts it
+        self.options: dict = {}
+        #: sha256 of the jax version and the package source (None until first needed)
+        self.source: str | None = None
+
+    def __repr__(self):
+        return f"ProgramCache({None if self.directory is None else str(self.directory)!r})"
+
+    def supported_options(self, options: dict) -> dict:
+        """The entries of ``options`` that this jax/XLA accepts (each probed once with a tiny
+        compile: an option a newer XLA dropped is left out instead of failing every program)."""
+        out = {}
+        for k, v in options.items():
+            ok = self.options.get((k, v))
+            if ok is None:
+                try:
+                    jax.jit(lambda z: z + 1, compiler_options={k: v}).lower(np.float64(0.0)).compile()
+                    ok = True
+                except Exception:  # "No such compile option" or a bad value
+                    ok = False
+                self.options[(k, v)] = ok
+            if ok:
+                out[k] = v
+        return out
+
+    def source_hash(self) -> str:
+        if self.source is None:
+            h = hashlib.sha256(f"{jax.__version__}".encode())
+            for f in sorted(Path(__file__).resolve().parent.rglob("*.py")):
+                h.update(f.name.encode())
+                h.update(f.read_bytes())
+            self.source = h.hexdigest()
+        return self.source
 
 
-def _source_hash() -> str:
-    if _STATE["source"] is None:
-        h = hashlib.sha256(f"{jax.__version__}".encode())
-        for f in sorted(Path(__file__).resolve().parent.rglob("*.py")):
-            h.update(f.name.encode())
-            h.update(f.read_bytes())
-        _STATE["source"] = h.hexdigest()
-    return _STATE["source"]
+#: the cache every Program uses (in-process only until :func:`set_default_cache` replaces it)
+DEFAULT_CACHE = ProgramCache()
 
 
-def _encode(obj):
-    """(arrays, skeleton): arrays a tree of builtin containers, skeleton picklable."""
+def set_default_cache(cache: ProgramCache) -> ProgramCache:
+    """Make ``cache`` the one every :class:`Program` uses; returns the previous one (to restore)."""
+    global DEFAULT_CACHE
+    if not isinstance(cache, ProgramCache):
+        raise TypeError(f"set_default_cache: expected a ProgramCache, got {type(cache).__name__}")
+    old, DEFAULT_CACHE = DEFAULT_CACHE, cache
+    return old
+
+
+def supported_options(options: dict, cache: ProgramCache | None = None) -> dict:
+    """:meth:`ProgramCache.supported_options` of ``cache`` (default: :data:`DEFAULT_CACHE`)."""
+    return (DEFAULT_CACHE if cache is None else cache).supported_options(options)
+
+
+# --- output skeleton ---------------------------------------------------------------------------
+# In memory a skeleton is the JSON form with the live class in module nodes:
+# ["module", cls, {field: node | ["static", value]}]; or ["pytree", treedef] for any other
+# container (in-process only).
+
+
+class _NotJSON(Exception):
+    """An output (or a static value in it) that the JSON skeleton cannot describe."""
+
+
+class _BadArtefact(Exception):
+    """An artefact file that fails a check (the message says which)."""
+
+
+def _is_array_leaf(obj) -> bool:
+    return isinstance(obj, (jax.Array, np.ndarray, np.generic, bool, int, float, complex))
+
+
+def _encode(obj, leaves: list):
+    """The skeleton of ``obj``; its array leaves are appended to ``leaves`` in walk order."""
+    if obj is None:
+        return ["none"]
     if isinstance(obj, eqx.Module):
-        arrays, parts = {}, {}
+        parts = {}
         for f in dataclasses.fields(obj):
             v = getattr(obj, f.name)
-            if f.metadata.get("static", False):
-                parts[f.name] = ("static", v)
-            else:
-                arrays[f.name], parts[f.name] = _encode(v)
-        return arrays, ("module", type(obj), parts)
-    if isinstance(obj, dict):
-        enc = {k: _encode(v) for k, v in obj.items()}
-        return {k: a for k, (a, _) in enc.items()}, ("dict", {k: s for k, (_, s) in enc.items()})
-    if isinstance(obj, (list, tuple)):
-        enc = [_encode(v) for v in obj]
-        return [a for a, _ in enc], ("seq", type(obj), [s for _, s in enc])
-    if obj is None:
-        return None, ("none",)
-    return obj, ("leaf",)
+            parts[f.name] = ["static", v] if f.metadata.get("static", False) else _encode(v, leaves)
+        return ["module", type(obj), parts]
+    if type(obj) is dict:
+        return ["dict", {k: _encode(v, leaves) for k, v in obj.items()}]
+    if type(obj) in (list, tuple):
+        return [type(obj).__name__, [_encode(v, leaves) for v in obj]]
+    if _is_array_leaf(obj):
+        leaves.append(obj)
+        return ["array"]
+    sub, treedef = jax.tree_util.tree_flatten(obj)
+    if len(sub) == 1 and sub[0] is obj:  # a leaf of another kind (jit decides whether it can return it)
+        leaves.append(obj)
+        return ["array"]
+    leaves.extend(sub)  # another pytree (a namedtuple, an OrderedDict, ...): rebuilt by jax
+    return ["pytree", treedef]
 
 
-def _decode(arrays, skel):
+def _decode(skel, leaves):
+    """The output described by ``skel``, its leaves taken from the iterator ``leaves``."""
     kind = skel[0]
+    if kind == "array":
+        return next(leaves)
+    if kind == "none":
+        return None
+    if kind == "dict":
+        return {k: _decode(s, leaves) for k, s in skel[1].items()}
+    if kind == "list":
+        return [_decode(s, leaves) for s in skel[1]]
+    if kind == "tuple":
+        return tuple(_decode(s, leaves) for s in skel[1])
     if kind == "module":
         obj = object.__new__(skel[1])
         for name, part in skel[2].items():
-            object.__setattr__(obj, name, part[1] if part[0] == "static" else _decode(arrays[name], part))
+            object.__setattr__(obj, name, part[1] if part[0] == "static" else _decode(part, leaves))
         return obj
+    if kind == "pytree":
+        return jax.tree_util.tree_unflatten(skel[1], [next(leaves) for _ in range(skel[1].num_leaves)])
+    raise AssertionError(kind)
+
+
+def _static_to_json(v):
+    if v is None or type(v) in (str, int, float, bool):
+        return v
+    if type(v) is list:
+        return [_static_to_json(x) for x in v]
+    if type(v) is tuple:
+        return {"tuple": [_static_to_json(x) for x in v]}
+    raise _NotJSON(f"static value of type {type(v).__name__}")
+
+
+def _static_from_json(v):
+    if v is None or type(v) in (str, int, float, bool):
+        return v
+    if type(v) is list:
+        return [_static_from_json(x) for x in v]
+    if type(v) is dict and set(v) == {"tuple"} and type(v["tuple"]) is list:
+        return tuple(_static_from_json(x) for x in v["tuple"])
+    raise _BadArtefact(f"bad static value {v!r}")
+
+
+def _allowed_class(module_name, qualname):
+    """The class the rule of the module docstring allows for (module_name, qualname), else a
+    message saying why not; never imports anything."""
+    what = f"{module_name}.{qualname}" if type(module_name) is str and type(qualname) is str \
+        else repr((module_name, qualname))
+    if type(module_name) is not str or type(qualname) is not str:
+        return None, f"class {what} is not named by strings"
+    if module_name != _PACKAGE and not module_name.startswith(_PACKAGE + "."):
+        return None, f"class {what} is outside {_PACKAGE}"
+    mod = sys.modules.get(module_name)
+    if mod is None:
+        return None, f"class {what}: module {module_name} is not imported"
+    obj = mod
+    for part in qualname.split("."):
+        if not part.isidentifier():
+            return None, f"class {what} is not a plain attribute path"
+        obj = getattr(obj, part, None)
+    if not (isinstance(obj, type) and issubclass(obj, eqx.Module)):
+        return None, f"{what} is not an equinox.Module class"
+    if obj.__module__ != module_name or obj.__qualname__ != qualname:
+        return None, f"{what} is another name of {obj.__module__}.{obj.__qualname__}"
+    return obj, None
+
+
+def _to_json(skel):
+    """The JSON form of an in-memory skeleton (raises _NotJSON where there is none)."""
+    kind = skel[0]
+    if kind in ("array", "none"):
+        return [kind]
     if kind == "dict":
-        return {k: _decode(arrays[k], s) for k, s in skel[1].items()}
-    if kind == "seq":
-        return skel[1](_decode(a, s) for a, s in zip(arrays, skel[2]))
-    return None if kind == "none" else arrays
+        if not all(type(k) is str for k in skel[1]):
+            raise _NotJSON("dict with keys other than str")
+        return ["dict", {k: _to_json(s) for k, s in skel[1].items()}]
+    if kind in ("list", "tuple"):
+        return [kind, [_to_json(s) for s in skel[1]]]
+    if kind == "module":
+        cls = skel[1]
+        if _allowed_class(cls.__module__, cls.__qualname__)[0] is not cls:
+            raise _NotJSON(f"class {cls.__module__}.{cls.__qualname__} outside the class rule")
+        return ["module", cls.__module__, cls.__qualname__,
+                {name: ["static", _static_to_json(part[1])] if part[0] == "static" else _to_json(part)
+                 for name, part in skel[2].items()}]
+    raise _NotJSON(f"output container {skel[1]}")
+
+
+def _from_json(node) -> tuple:
+    """(in-memory skeleton, number of leaves) of a JSON skeleton; raises _BadArtefact."""
+    if type(node) is not list or not node or type(node[0]) is not str:
+        raise _BadArtefact(f"bad skeleton node {str(node)[:60]}")
+    kind, n = node[0], len(node)
+    if kind in ("array", "none") and n == 1:
+        return [kind], int(kind == "array")
+    if kind == "dict" and n == 2 and type(node[1]) is dict:
+        items = {k: _from_json(s) for k, s in node[1].items()}
+        return ["dict", {k: s for k, (s, _) in items.items()}], sum(c for _, c in items.values())
+    if kind in ("list", "tuple") and n == 2 and type(node[1]) is list:
+        items = [_from_json(s) for s in node[1]]
+        return [kind, [s for s, _ in items]], sum(c for _, c in items)
+    if kind == "module" and n == 4 and type(node[3]) is dict:
+        cls, why = _allowed_class(node[1], node[2])
+        if cls is None:
+            raise _BadArtefact(f"refused {why}")
+        fields = {f.name: bool(f.metadata.get("static", False)) for f in dataclasses.fields(cls)}
+        stored = {k: type(p) is list and len(p) == 2 and p[0] == "static" for k, p in node[3].items()}
+        if stored != fields:
+            raise _BadArtefact(f"fields of {node[1]}.{node[2]} differ from the class "
+                               f"(file: {sorted(stored)}, class: {sorted(fields)}, or their static ones)")
+        parts, count = {}, 0
+        for k, p in node[3].items():
+            if fields[k]:
+                parts[k] = ["static", _static_from_json(p[1])]
+            else:
+                parts[k], c = _from_json(p)
+                count += c
+        return ["module", cls, parts], count
+    raise _BadArtefact(f"bad skeleton node {str(node)[:60]}")
+
+
+# --- artefact files ----------------------------------------------------------------------------
+
+
+def _pack(meta: dict, blob: bytes) -> bytes:
+    js = json.dumps(meta, separators=(",", ":")).encode()
+    rest = b"%d\n" % len(js) + js + bytes(blob)
+    return MAGIC + b"\n" + hashlib.sha256(rest).hexdigest().encode() + b"\n" + rest
+
+
+def _unpack(data: bytes) -> tuple:
+    """(meta, blob) of an artefact file's bytes; raises _BadArtefact."""
+    magic, _, data = data.partition(b"\n")
+    if magic != MAGIC:
+        raise _BadArtefact("not a railsusp_jax program file (bad magic line)")
+    digest, _, rest = data.partition(b"\n")
+    if hashlib.sha256(rest).hexdigest().encode() != digest:
+        raise _BadArtefact("checksum mismatch (corrupted file)")
+    length, _, rest = rest.partition(b"\n")
+    if not length.isdigit() or int(length) > len(rest):
+        raise _BadArtefact("bad skeleton length line")
+    try:
+        meta = json.loads(rest[: int(length)].decode())
+    except (UnicodeDecodeError, ValueError) as e:
+        raise _BadArtefact(f"unreadable JSON skeleton ({e})") from None
+    if type(meta) is not dict:
+        raise _BadArtefact("JSON skeleton is not an object")
+    return meta, rest[int(length):]
 
 
 class Program:
-    """``fn(*args, **static)`` compiled once per argument signature and, with the program cache
-    enabled, exported to disk so that later processes skip tracing. ``static`` keyword values
-    (hashable: str, int, None, tuples) are compile-time constants."""
+    """``fn(*args, **static)`` compiled once per argument signature and, with a program cache
+    directory (:data:`DEFAULT_CACHE`), exported to disk so that later processes skip tracing.
+    ``static`` keyword values (hashable: str, int, None, tuples) are compile-time constants."""
 
     def __init__(self, name: str, fn, compiler_options: dict | None = None):
         self.name, self.fn = name, fn
@@ -123,14 +344,14 @@ class Program:
         #: ``{"xla_backend_optimization_level": 0}``: a program that runs for a few dozen calls
         #: compiles ~2x faster at a small cost per call)
         self.compiler_options = {**BASE_COMPILER_OPTIONS, **(compiler_options or {})}
+        #: (cache directory, signature) -> (callable, skeleton)
         self._memo: dict = {}
         self._traced: dict = {}
 
     def _flat_fn(self, treedef, static, box):
         def flat(*leaves):
-            arrays, skel = _encode(self.fn(*jax.tree_util.tree_unflatten(treedef, leaves), **static))
-            out, out_tree = jax.tree_util.tree_flatten(arrays)
-            box["out_tree"], box["info"] = out_tree, skel
+            out: list = []
+            box["skel"] = _encode(self.fn(*jax.tree_util.tree_unflatten(treedef, leaves), **static), out)
             return out
         return flat
 
@@ -150,37 +371,68 @@ class Program:
             if fn is None:
                 fn = self._traced[memo_key] = jax.jit(functools.partial(self.fn, **static))  # caller's options
             return fn(*args)
-        entry = self._memo.get(memo_key)
+        cache = DEFAULT_CACHE
+        # keyed by the directory too: what was loaded from (or kept out of) one cache is not
+        # served once the default cache is another folder
+        entry_key = (None if cache.directory is None else str(cache.directory), memo_key)
+        entry = self._memo.get(entry_key)
         if entry is None:
-            key = hashlib.sha256(repr((self.name, _source_hash(), str(treedef), [(s, str(d)) for s, d in avals],
+            key = hashlib.sha256(repr((self.name, cache.source_hash(), str(treedef),
+                                       [(s, str(d)) for s, d in avals],
                                        sorted(static.items()))).encode()).hexdigest()[:32]
-            entry = self._memo[memo_key] = self._load_or_build(key, leaves, treedef, static)
-        call, out_tree, skel = entry
-        return _decode(jax.tree_util.tree_unflatten(out_tree, call(*leaves)), skel)
+            entry = self._memo[entry_key] = self._load_or_build(cache, key, leaves, treedef, static)
+        call, skel = entry
+        return _decode(skel, iter(call(*leaves)))
 
-    def _load_or_build(self, key, leaves, treedef, static):
-        d = _STATE["dir"]
+    def _read(self, cache: ProgramCache, path: Path, key: str, leaves):
+        """(call, skeleton) of a valid artefact at ``path``; raises _BadArtefact."""
+        try:
+            data = path.read_bytes()
+        except OSError as e:
+            raise _BadArtefact(f"unreadable ({e.strerror or e})") from None
+        meta, blob = _unpack(data)
+        if meta.get("format") != _FORMAT or meta.get("name") != self.name or meta.get("key") != key:
+            raise _BadArtefact("format, program name or key differ from the file name's")
+        skel, n_leaves = _from_json(meta.get("output"))
+        try:
+            exp = jax.export.deserialize(bytearray(blob))
+        except Exception as e:
+            raise _BadArtefact(f"jax.export.deserialize failed ({type(e).__name__}: {e})") from None
+        if [(tuple(a.shape), np.dtype(a.dtype)) for a in exp.in_avals] != \
+                [(tuple(v.shape), jax.dtypes.canonicalize_dtype(v.dtype)) for v in leaves] \
+                or len(exp.out_avals) != n_leaves:
+            raise _BadArtefact("exported signature differs from the call's or the skeleton's")
+        return self._jit(exp.call, cache), skel
+
+    def _load_or_build(self, cache: ProgramCache, key, leaves, treedef, static):
+        d = cache.directory
         path = None if d is None else d / "programs" / f"{self.name}-{key}.jaxexport"
         if path is not None and path.exists():
             try:
-                blob, out_tree, info = pickle.loads(path.read_bytes())
-                return self._jit(jax.export.deserialize(blob).call), out_tree, info
-            except Exception:  # a stale or truncated artefact: rebuild it
-                pass
+                return self._read(cache, path, key, leaves)
+            except _BadArtefact as e:
+                warnings.warn(f"{path}: {e}; rebuilt", RuntimeWarning, stacklevel=3)
+            except Exception as e:  # anything else a bad file can provoke (e.g. JSON nested too deep)
+                warnings.warn(f"{path}: unreadable ({type(e).__name__}: {e}); rebuilt", RuntimeWarning, stacklevel=3)
         box: dict = {}
-        jitted = self._jit(self._flat_fn(treedef, static, box))
+        jitted = self._jit(self._flat_fn(treedef, static, box), cache)
         if path is None:
             jax.eval_shape(jitted, *leaves)
-            return jitted, box["out_tree"], box["info"]
+            return jitted, box["skel"]
         try:
             exp = jax.export.export(jitted)(*[jax.ShapeDtypeStruct(v.shape, v.dtype) for v in leaves])
-            data = pickle.dumps((exp.serialize(), box["out_tree"], box["info"]))
         except Exception:  # not exportable (e.g. host callbacks): stay in-process
             jax.eval_shape(jitted, *leaves)
-            return jitted, box["out_tree"], box["info"]
+            return jitted, box["skel"]
+        try:
+            meta = {"format": _FORMAT, "name": self.name, "key": key, "output": _to_json(box["skel"])}
+        except _NotJSON:  # an output the JSON skeleton cannot describe: stay in-process
+            return jitted, box["skel"]
+        data = _pack(meta, exp.serialize())
         atomic_write(path, lambda tmp: Path(tmp).write_bytes(data))
-        return self._jit(exp.call), box["out_tree"], box["info"]
+        return self._jit(exp.call, cache), box["skel"]
 
-    def _jit(self, fn):
-        options = supported_options(self.compiler_options)
+    def _jit(self, fn, cache: ProgramCache | None):
+        options = supported_options(self.compiler_options, cache)
         return jax.jit(fn, compiler_options=options) if options else jax.jit(fn)
+

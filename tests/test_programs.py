@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from railsusp_jax import _programs
-from railsusp_jax._programs import Program, enable_program_cache
+from railsusp_jax._programs import Program, ProgramCache, set_default_cache
 
 
 def _f(x, y, *, power=2):
@@ -17,10 +17,9 @@ def _f(x, y, *, power=2):
 
 @pytest.fixture
 def cache_on(tmp_path):
-    old = _programs._STATE["dir"]
-    enable_program_cache(tmp_path)
+    old = set_default_cache(ProgramCache(tmp_path))
     yield tmp_path
-    _programs._STATE["dir"] = old
+    set_default_cache(old)
 
 
 def test_exported_equals_jit_and_is_written(cache_on):
@@ -39,8 +38,7 @@ def test_exported_equals_jit_and_is_written(cache_on):
 
 @pytest.mark.parametrize("cached", [False, True])
 def test_grad_vmap_jacrev_through_a_program(cached, tmp_path):
-    old = _programs._STATE["dir"]
-    enable_program_cache(tmp_path if cached else None)
+    old = set_default_cache(ProgramCache(tmp_path if cached else None))
     try:
         prog = Program("test-g", _f)
         x = jnp.array([1.0, 2.0, 3.0])
@@ -52,7 +50,7 @@ def test_grad_vmap_jacrev_through_a_program(cached, tmp_path):
         J = jax.jit(jax.jacrev(lambda x: prog(x, 2.0)["v"][0]))(x)
         np.testing.assert_allclose(J, 2.0 * np.eye(3), rtol=1e-15)
     finally:
-        _programs._STATE["dir"] = old
+        set_default_cache(old)
 
 
 @pytest.mark.parametrize("cached", [False, True])
@@ -65,12 +63,11 @@ def test_compiler_options_unknown_to_this_xla_are_left_out(cached, tmp_path):
     assert known == {"xla_backend_optimization_level": 0}
     with pytest.raises(Exception, match="No such compile option"):
         jax.jit(lambda z: z + 1, compiler_options=bogus).lower(1.0).compile()
-    old = _programs._STATE["dir"]
-    enable_program_cache(tmp_path if cached else None)
+    old = set_default_cache(ProgramCache(tmp_path if cached else None))
     try:
         prog = Program("test-options", _f, compiler_options={**bogus, "xla_backend_optimization_level": 0})
         assert set(prog.compiler_options) >= {"xla_railsusp_no_such_option", *_programs.BASE_COMPILER_OPTIONS}
         out = prog(jnp.arange(3.0), 2.0)
     finally:
-        _programs._STATE["dir"] = old
+        set_default_cache(old)
     np.testing.assert_allclose(out["s"], 10.0, rtol=1e-15)
