@@ -89,7 +89,7 @@ def run(out_dir, quick=False, progress=print):
           "(Gauss-Newton, forward-mode Jacobian through synthesis, Riccati solve and simulation) to the passive "
           "y_ca of Table I and the eta at which W = 0 (mu = 10 %) of Table II, i.e. to the ratio A+/A- of the "
           "K_o design's works; among seeds 0-15 the realisation whose maximum is closest to Table I's is kept "
-          "(`tracks/make_bundled.py`; every file's header records the arguments, targets and residuals, and a "
+          "(`python -m railsusp_jax.studies._standins`; every file's header records the arguments, targets and residuals, and a "
           "test regenerates each file bit for bit). Responses below are simulated from the files.\n\n"
           + md_table(h_fit, fit_rows)
           + "\n\nNot fitted: the mechanical works A+, A- of K_o themselves. The eta at W = 0 depends on A+/A- "
@@ -100,7 +100,7 @@ def run(out_dir, quick=False, progress=print):
             "section 2's rough level to its 13.4 mm maximum fails: with ride and eta matched, the maximum "
             "reaches 10.7 mm even at 10x over the last 1 km.\n\n"
             "The earlier, uncalibrated stand-ins (hard 3-70 m band, plain German-low shape, "
-            "`python tracks/make_bundled.py --legacy DIR`) matched the ride within 3-9 % but not the eta at W = 0 "
+            "`python -m railsusp_jax.studies._standins --legacy DIR`) matched the ride within 3-9 % but not the eta at W = 0 "
             "or the track ordering:\n\n"
           + md_table(h_l, legacy_rows) + "\n\n![tracks](tracks/tracks.png)")
     return {"markdown": md, "data": data,
