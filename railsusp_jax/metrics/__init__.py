@@ -20,16 +20,7 @@ from ._stability import stability_measures
 from ._storage import storage_report, switch_times
 
 __all__ = [
-    "comfort", "frequency",
-    "DEFAULT_SUBSTEPS", "RAD_S_TO_RPM", "ActuatorDuty", "actuator_duty", "c_eq_at_zero_energy",
-    "comfort_indices", "continuous_comfort", "sperling", "wd", "wd_weighted",
-    "EnergyFlows", "Works", "actuator_signals", "cumulative_trapezoid", "electrical_energy",
-    "electrical_energy_history", "electrical_from_works", "electrical_signals", "electrical_works", "energy",
-    "energy_grid", "energy_history", "eq14_from_works", "eq17_energy", "equivalent_eta", "eta_at_zero_W",
-    "mechanical_works", "trapezoid", "works_of_power",
-    "expected_energy_rate", "frequency_response", "omega_grid", "output_psd", "spectral_ride", "track_psd_time",
-    "track_psd_time_from_track", "track_spatial_psd",
-    "LONG_CHUNK", "LONG_SAMPLES", "LongRunSummary", "long_run_summary", "critical_speed", "eigen", "max_real_part", "modal_table", "modes_report",
-    "RIDE_KEYS", "RIDE_UNITS", "Deflections", "RideIndices", "absmax", "deflections", "ks_max", "ride", "ride_indices",
-    "ride_report", "rms", "stability_measures", "storage_report", "switch_times",
+    "RideIndices", "ride", "Deflections", "deflections", "EnergyFlows", "energy", "eq14_from_works", "mechanical_works",
+    "electrical_energy", "eq17_energy", "ActuatorDuty", "actuator_duty", "comfort_indices", "spectral_ride", "expected_energy_rate", "critical_speed",
+    "modal_table", "long_run_summary", "storage_report",
 ]

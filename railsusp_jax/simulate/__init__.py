@@ -4,8 +4,7 @@ exact first-order-hold discretisation (linear systems) and diffrax (any system).
 
 import importlib as _importlib
 
-from ._streaming import ride_from_sums, stream_metrics
-from ._engines import (ENGINES, FOH_BLOCK, FOHSimulator, SimResult, Simulation, balance_scaling, diffrax_simulator,
+from ._engines import (ENGINES, FOH_BLOCK, FOHSimulator, Simulation, balance_scaling, diffrax_simulator,
                        foh_discretize, foh_outputs, get_simulator, simulate, valid_mask, wheelset_inputs)
 
 
@@ -15,6 +14,6 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-__all__ = ["ENGINES", "FOH_BLOCK", "DiffraxSimulator", "FOHSimulator", "SimResult", "Simulation", "balance_scaling",
-           "diffrax_simulator", "foh_discretize", "foh_outputs", "get_simulator", "simulate", "valid_mask", "wheelset_inputs",
-           "ride_from_sums", "stream_metrics"]
+__all__ = [
+    "Simulation", "simulate", "diffrax_simulator",
+]

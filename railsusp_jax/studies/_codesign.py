@@ -172,8 +172,9 @@ def plot_convergence(res: dict, path) -> None:
     ax[1].set_ylabel("max constraint violation (normalised)")
     syn = " (synthetic stand-in tracks)" if res.get("note") else ""
     rej = f"; {n_rejected} rejected (unstable) trial iterate(s) not shown" if n_rejected else ""
+    eta = "" if res["eta"] is None else f"eta {res['eta']:.2f}, "
     fig.suptitle(f"{res['solver']['method']} on {', '.join(res['tracks'])}, {res['actuator_model']}, "
-                 ("" if res["eta"] is None else f"eta {res['eta']:.2f}, ") + f"mu {res['mu']:.2f}{syn}{rej}")
+                 f"{eta}mu {res['mu']:.2f}{syn}{rej}")
     fig.tight_layout()
     save_figure(fig, path)
     plt.close(fig)

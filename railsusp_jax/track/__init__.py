@@ -8,8 +8,6 @@ from ._synthesis import TILT_REFERENCE_M, spectral_shape, synthesis_kwargs_from_
 from ._track import HEADER, Track, TrackError, load_track, make_track, pad_to_common, pad_track, write_track
 
 __all__ = [
-    "spectra", "BUNDLED", "EXTRA_BUNDLED", "available_tracks", "bundled_track", "extra_track_dirs", "resolve_track",
-    "PSD_NAMES", "fra", "german", "get_psd", "synthesize_track", "TILT_REFERENCE_M", "spectral_shape",
-    "synthesis_kwargs_from_provenance",
-    "HEADER", "Track", "TrackError", "load_track", "make_track", "pad_to_common", "pad_track", "write_track",
+    "Track", "TrackError", "load_track", "write_track", "bundled_track", "resolve_track", "synthesize_track", "PSD_NAMES",
+    "BUNDLED",
 ]
