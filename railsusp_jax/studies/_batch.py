@@ -83,10 +83,12 @@ def passive_studies(p, tracks) -> list[dict]:
 
 
 def lqr_study(p, track, rho) -> dict:
+    """:func:`summarise` of the ideal-actuator LQR run with weights ``rho`` (rho1..rho4)."""
     return _STUDY(p, track, jnp.asarray(rho, dtype=jnp.float64), None, controller=LQR(), substeps=1)
 
 
 def em_study(p, act, track, rho, substeps: int = DEFAULT_SUBSTEPS) -> dict:
+    """:func:`summarise` of the electromechanical LQR run (actuator ``act``, weights ``rho``)."""
     return _STUDY(p, track, jnp.asarray(rho, dtype=jnp.float64), act, controller=LQR(), substeps=substeps)
 
 
