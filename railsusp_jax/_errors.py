@@ -8,5 +8,5 @@ class NumericalError(ArithmeticError):
     """A computation that produced no meaningful result."""
 
 
-class UnstableSystemError(NumericalError, ValueError):
-    """The vehicle or its closed loop is unstable at the requested speed (also a ValueError, as before)."""
+class UnstableSystemError(NumericalError):
+    """The vehicle or its closed loop is unstable at the requested speed."""

@@ -63,24 +63,3 @@ def close_loop(p: VehicleParams | ActivePlant, K, actuator: ActuatorParams | Non
         return electromechanical_system(plant, actuator, K)
     return saturated_system(plant, actuator, K, jnp.inf if voltage_limit is None else voltage_limit,
                             jnp.inf if current_limit is None else current_limit)
-
-
-def closed_loop_system(p: VehicleParams, K, model=None) -> LTISystem:
-    """Ideal-actuator loop (the name used before the library redesign)."""
-    plant = active_plant(p, model) if not isinstance(K, LQRSolution) else None
-    return close_loop(p if plant is None else plant, K)
-
-
-def build_system(p: VehicleParams, controller: str = "lqr", weights=None, actuator: ActuatorParams | None = None,
-                 forward_mode: bool = False, voltage_limit=None, current_limit=None):
-    """(system, LQRSolution or None): plant built once, Riccati solved once, loop formed once.
-
-    ``controller``: "passive" (C_sy dampers) or "lqr" (weights, default K_o)."""
-    if controller == "passive":
-        if actuator is not None:
-            raise ValueError("the passive vehicle has no actuator")
-        return passive(p), None
-    if controller != "lqr":
-        raise ValueError(f"unknown controller {controller!r}; expected 'passive' or 'lqr'")
-    sol = lqr_design(p, OutputWeights.of(weights), forward_mode=forward_mode)
-    return close_loop(p, sol, actuator, voltage_limit, current_limit), sol

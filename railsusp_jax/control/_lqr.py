@@ -21,12 +21,10 @@ import numpy as np
 
 from ..model import ActivePlant, VehicleParams, active_plant
 from ..model._params import concrete_values, value_repr
-from ._riccati import care, care_jvp, check_riccati
+from ._riccati import care, check_riccati
 
 K_O_RHO = (0.01, 0.4, 0.01, 4e-11)
 K_FRUGAL_RHO = (0.01, 0.4, 0.01, 1e-10)
-#: the paper's name of the frugal gain's weights (eq 18 "K_p"); kept for old callers
-K_P_RHO = K_FRUGAL_RHO
 
 
 class OutputWeights(eqx.Module):
@@ -111,22 +109,17 @@ class LQRSolution(eqx.Module):
         return check_riccati(A, B, Q, R, N, self.S, tol=tol)
 
 
-def lqr_design(p: VehicleParams | ActivePlant, weights=None, *, forward_mode: bool = False) -> LQRSolution:
-    """Solve eqs (10)-(13) once: the gain K, the Riccati solution S (differentiable under jit/grad/vmap).
+def lqr_design(p: VehicleParams | ActivePlant, weights=None) -> LQRSolution:
+    """Solve eqs (10)-(13) once: the gain K, the Riccati solution S.
 
-    ``forward_mode=True`` differentiates the Riccati solution by its JVP rule (for
-    ``jax.jacfwd``/``jax.linearize``) instead of its VJP (``jax.grad``)."""
+    Differentiable under jit/vmap in both modes (``jax.jvp``/``jacfwd`` and ``jax.grad``/``jacrev``:
+    one implicit tangent rule of the Riccati solve, transposed by JAX for reverse mode)."""
     plant = _plant(p)
     w = OutputWeights.of(weights)
     A, B, Q, R, N = lqr_weights(plant, w)
-    S = (care_jvp if forward_mode else care)(A, B, Q, R, N)
+    S = care(A, B, Q, R, N)
     K = jnp.linalg.solve(R, B.T @ S + N.T)
     return LQRSolution(K=K, S=S, plant=plant, weights=w)
-
-
-def design_gain(p: VehicleParams | ActivePlant, rho, forward_mode: bool = False) -> jnp.ndarray:
-    """K alone (2 x 34) for u = -K x."""
-    return lqr_design(p, rho, forward_mode=forward_mode).K
 
 
 _design_jit = jax.jit(lqr_design)
@@ -136,9 +129,3 @@ def lqr_design_checked(p: VehicleParams, weights=None, tol: float = 1e-8) -> tup
     """Compiled :func:`lqr_design` plus host-side Riccati diagnostics; raises RiccatiError if untrustworthy."""
     sol = _design_jit(p, OutputWeights.of(weights))
     return sol, sol.check(tol)
-
-
-def design_gain_checked(p: VehicleParams, rho, tol: float = 1e-8):
-    """(K, diagnostics) of :func:`lqr_design_checked`."""
-    sol, d = lqr_design_checked(p, rho, tol)
-    return sol.K, d

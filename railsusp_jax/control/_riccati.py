@@ -7,7 +7,8 @@
 and ``lqr(A, B, Q, R, N)`` returns ``(K, S, E)`` in python-control's convention:
 u = -K x minimises the integral of x'Qx + u'Ru + 2x'Nu, K = R^{-1}(B'S + N'),
 E the closed-loop eigenvalues. (The paper's eq (13) prints ``u = Kx`` with MATLAB's K,
-which is MATLAB's ``u = -Kx`` gain: with ``u = +Kx`` the loop is unstable.) ``lqr_gain`` returns K alone and is the form to use under jit/grad/vmap.
+which is MATLAB's ``u = -Kx`` gain: with ``u = +Kx`` the loop is unstable.) Under jit/grad/jacfwd/vmap use
+``care`` (then K = R^{-1}(B'X + N')) or :func:`railsusp_jax.control.lqr_design`.
 
 Forward solve (no host callback; runs and shards on any device): the matrix sign
 function of the Hamiltonian with determinant scaling (one LU per iteration gives both
@@ -16,13 +17,14 @@ the inverse and the determinant; 10 iterations on the vehicle, relative residual
 with the closed-loop matrix) until the relative residual is below 2e-15 (at most 3):
 on the vehicle one step brings it to ~6e-16; ill-conditioned problems take more.
 
-Derivative (``jax.custom_vjp``, implicit differentiation): with A_cl = A - BK
-and cotangent Xbar, solve the adjoint Lyapunov equation
-A_cl L + L A_cl' = -sym(Xbar); then
+Derivative (``jax.custom_jvp``, implicit differentiation): with A_cl = A - BK the
+tangent dX solves the Lyapunov equation A_cl' dX + dX A_cl = -sym(M),
+M = dA'X + X dA - X dB K - K'dB'X - dN K - K'dN' + K'dR K + dQ. The solve is a
+``jax.lax.custom_linear_solve`` that also carries the solve of the transposed operator, so
+JAX transposes the rule for reverse mode: ``jax.jvp``/``jacfwd`` and ``jax.grad``/``vjp``/
+``jacrev`` all go through the one ``care``. The transposition computes the adjoint formula:
+for a cotangent Xbar it solves A_cl L + L A_cl' = -sym(Xbar) and returns
 Abar = 2 X L, Bbar = -2 X L K', Nbar = -2 L K', Rbar = K L K', Qbar = L.
-
-:func:`care_jvp` is the same solve with a JVP rule (the tangent Lyapunov
-equation) for forward-mode Jacobians.
 
 Checks (``check=True`` in :func:`lqr`, host side): [[Q, N], [N', R]] must be
 positive semi-definite with R > 0, the residual below ``tol`` and the closed loop
@@ -173,73 +175,53 @@ def _solve_forward(A, B, Q, R, N, refine: int = 3, tol: float = 2e-15):
     return jax.lax.while_loop(cond, body, (0, X, rel_residual(X)))[1]
 
 
-#: traced once per shape and shared: a custom rule's primal and its JVP/VJP rule both call it (inlined by XLA)
+#: traced once per shape and shared: the custom rule's primal and its JVP rule both call it (inlined by XLA)
 _solve_forward = jax.jit(_solve_forward)
 
 
-@jax.custom_vjp
-def _care(A, B, Q, R, N):
-    """Stabilising solution X of the CARE with cross term N (pure JAX)."""
-    return _solve_forward(A, B, Q, R, N)
+def _tangent_lyapunov(Acl, C):
+    """dX with Acl' dX + dX Acl = C, as a linear solve JAX can transpose.
 
+    ``jax.lax.custom_linear_solve`` records the operator X -> Acl' X + X Acl, its inverse
+    (``_lyapunov(Acl.T, .)``) and the inverse of its transpose: the transpose under the
+    Frobenius product is Y -> Acl Y + Y Acl', inverted by ``_lyapunov(Acl, .)``. Linear in C
+    only (Acl is a constant of the solve), so reverse mode transposes it into that adjoint solve."""
 
-def _care_fwd(A, B, Q, R, N):
-    X = _solve_forward(A, B, Q, R, N)
-    return X, (A, B, R, N, X)
+    def matvec(X):
+        return Acl.T @ X + X @ Acl
 
-
-def _care_bwd(res, Xbar):
-    A, B, R, N, X = res
-    K = jnp.linalg.solve(R, B.T @ X + N.T)
-    Acl = A - B @ K
-    L = _lyapunov(Acl, -_sym(Xbar))
-    L = _sym(L)
-    return (2 * X @ L, -2 * X @ L @ K.T, L, K @ L @ K.T, -2 * L @ K.T)
-
-
-_care.defvjp(_care_fwd, _care_bwd)
-#: compiled once per shape also when called outside jit (the solver's loops are otherwise re-staged on
-#: every eager call); inside jit/grad/vmap it is inlined like any function
-care = jax.jit(_care)
-care.__doc__ = _care.__doc__
+    return jax.lax.custom_linear_solve(matvec, C, solve=lambda _, b: _lyapunov(Acl.T, b),
+                                       transpose_solve=lambda _, b: _lyapunov(Acl, b))
 
 
 @jax.custom_jvp
-def _care_jvp(A, B, Q, R, N):
-    """:func:`care` with a forward-mode (JVP) rule instead of the VJP: for ``jax.jacfwd``.
-
-    Tangent of the CARE: A_cl' dX + dX A_cl = -sym(M) with
-    M = dA'X + X dA - X dB K - K'dB'X - dN K - K'dN' + K'dR K + dQ.
-    Used where few design variables meet many outputs (the optimiser's Jacobians).
-    """
+def _care(A, B, Q, R, N):
+    """Stabilising solution X of the CARE with cross term N (pure JAX; jvp/jacfwd and grad/vjp/jacrev)."""
     return _solve_forward(A, B, Q, R, N)
 
 
-@_care_jvp.defjvp
+@_care.defjvp
 def _care_jvp_rule(primals, tangents):
+    """Tangent of the CARE: A_cl' dX + dX A_cl = -sym(M) with
+    M = dA'X + X dA - X dB K - K'dB'X - dN K - K'dN' + K'dR K + dQ (linear in the tangents)."""
     A, B, Q, R, N = primals
     dA, dB, dQ, dR, dN = tangents
     X = _solve_forward(A, B, Q, R, N)
     K = jnp.linalg.solve(R, B.T @ X + N.T)
     Acl = A - B @ K
     M = (dA.T @ X + X @ dA - X @ dB @ K - K.T @ dB.T @ X - dN @ K - K.T @ dN.T + K.T @ dR @ K + dQ)
-    dX = _lyapunov(Acl.T, -_sym(M))
+    dX = _tangent_lyapunov(Acl, -_sym(M))
     return X, _sym(dX)
 
 
-care_jvp = jax.jit(_care_jvp)
-care_jvp.__doc__ = _care_jvp.__doc__
+#: compiled once per shape also when called outside jit (the solver's loops are otherwise re-staged on
+#: every eager call); inside jit/grad/jacfwd/vmap it is inlined like any function
+care = jax.jit(_care)
+care.__doc__ = _care.__doc__
 
 
 def _default_N(B, N):
     return jnp.zeros((B.shape[0], B.shape[1])) if N is None else N
-
-
-def lqr_gain(A, B, Q, R, N=None, forward_mode: bool = False):
-    """K = R^{-1}(B'X + N') for u = -K x (jit/grad/vmap friendly; ``forward_mode`` for jacfwd)."""
-    N = _default_N(B, N)
-    X = (care_jvp if forward_mode else care)(A, B, Q, R, N)
-    return jnp.linalg.solve(R, B.T @ X + N.T)
 
 
 def riccati_diagnostics(A, B, Q, R, N, X) -> dict:

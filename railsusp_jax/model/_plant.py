@@ -124,7 +124,3 @@ def active_plant(p: VehicleParams, model: VehicleModel | None = None) -> ActiveP
     Cx, Du, Dw = _output_maps(model, A, B, F)
     return ActivePlant(A=A, B=B, F=F, Cx=Cx, Du=Du, Dw=Dw, G_secondary=model.G_secondary, speed=_speed(p),
                        offsets=wheelset_offsets(p))
-
-
-#: the name used before the library redesign
-passive_system = passive

@@ -128,10 +128,6 @@ class Simulation(eqx.Module):
         return x if self.mask is None else x[: self.n_valid]
 
 
-#: the name used before the library redesign
-SimResult = Simulation
-
-
 #: steps per block of the blocked FOH recurrence (see :func:`foh_outputs`)
 FOH_BLOCK = 16
 

@@ -4,13 +4,13 @@ tests/model/test_actuator_params.py)."""
 import jax.numpy as jnp
 import numpy as np
 
-from railsusp_jax.control import K_O_RHO, NA, close_loop, design_gain
+from railsusp_jax.control import K_O_RHO, NA, close_loop, lqr_design
 from railsusp_jax.model import NQ, NX, ActuatorParams, build_model
 
 
 def test_rows_equal_eq15_and_coupling(params):
     a = ActuatorParams()
-    K = design_gain(params, jnp.asarray(K_O_RHO))
+    K = lqr_design(params, jnp.asarray(K_O_RHO)).K
     sysm = close_loop(params, K, a)
     A = np.asarray(sysm.A)
     rng = np.random.default_rng(0)
@@ -48,7 +48,7 @@ def test_rows_equal_eq15_and_coupling(params):
 
 
 def test_closed_loop_stable_with_actuator_modes(params):
-    K = design_gain(params, jnp.asarray(K_O_RHO))
+    K = lqr_design(params, jnp.asarray(K_O_RHO)).K
     ev = np.linalg.eigvals(np.asarray(close_loop(params, K, ActuatorParams()).A))
     assert ev.size == 46 and np.max(ev.real) < 0
     f = np.abs(ev.imag) / (2 * np.pi)
@@ -57,6 +57,6 @@ def test_closed_loop_stable_with_actuator_modes(params):
 
 def test_high_pi_gain_destabilises_the_loop(params):
     """K_P = 600 V/N: the linear 46-state loop is unstable (what the case runner refuses: tests/studies)."""
-    K = design_gain(params, jnp.asarray(K_O_RHO))
+    K = lqr_design(params, jnp.asarray(K_O_RHO)).K
     bad = ActuatorParams().replace(pi_proportional_gain=600.0)
     assert np.max(np.linalg.eigvals(np.asarray(close_loop(params, K, bad).A)).real) >= 0

@@ -1,4 +1,5 @@
-"""care/lqr against scipy.linalg.solve_continuous_are and control.lqr; implicit gradient vs FD."""
+"""care/lqr against scipy.linalg.solve_continuous_are and control.lqr; the implicit derivative (forward and
+reverse mode) vs FD, the explicit adjoint formula, under vmap and jit."""
 
 import control
 import hypothesis.strategies as st
@@ -102,9 +103,11 @@ def test_random_systems_match_oracles(sysm):
     assert_same_eigs(E, Ec, 1e-8)
 
 
-def test_riccati_gradient_matches_central_differences():
-    """Implicit derivative of X for A, B, Q, R, N vs central FD (relative step 1e-6,
-    in the plateau of the convergence study below)."""
+def test_riccati_derivatives_match_central_differences():
+    """The one implicit rule of ``care`` in both modes (``jax.jvp`` and ``jax.grad``, the latter JAX's transpose
+    of the former) for A, B, Q, R, N vs central FD, with a step study: the relative error falls like h^2
+    from h = 1e-3 (~1e-6..1e-9) to round-off (~1e-11..1e-10 at h ~ 1e-4..1e-5) and grows again below;
+    h = 1e-6 (the step this test used alone before) is within 1e-6."""
     rng = np.random.default_rng(1)
     n, m = 5, 2
     A = rng.standard_normal((n, n))
@@ -120,12 +123,74 @@ def test_riccati_gradient_matches_central_differences():
         if name in "QR":
             D = D + D.T
         D = jnp.asarray(D)
-        h = 1e-6
-        ap, am = list(args), list(args)
-        ap[i], am[i] = args[i] + h * D, args[i] - h * D
-        fd = (f(*ap) - f(*am)) / (2 * h)
-        an = jnp.sum(g[i] * D)
-        assert abs(fd - an) / abs(an) < 1e-6, name
+        an = float(jnp.sum(g[i] * D))
+        tangents = [jnp.zeros_like(v) for v in args]
+        tangents[i] = D
+        fwd = float(jax.jvp(f, args, tangents)[1])
+        assert abs(fwd - an) <= 1e-12 * abs(an), name
+        errs = {}
+        for h in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7):
+            ap, am = list(args), list(args)
+            ap[i], am[i] = args[i] + h * D, args[i] - h * D
+            errs[h] = abs(float(f(*ap) - f(*am)) / (2 * h) - an) / abs(an)
+        assert errs[1e-4] < 0.02 * errs[1e-3] or errs[1e-3] < 1e-8, (name, errs)  # h^2: ~two decades a decade
+        assert min(errs.values()) < 1e-8, (name, errs)
+        assert errs[1e-6] < 1e-6, (name, errs)
+
+
+def _adjoint_formula(A, B, R, N, X, Xbar):
+    """The cotangents of (A, B, Q, R, N) by the explicit adjoint formula (the custom VJP ``care`` had before
+    its JVP rule was made transposable): A_cl L + L A_cl' = -sym(Xbar), then
+    Abar = 2XL, Bbar = -2XLK', Qbar = L, Rbar = KLK', Nbar = -2LK'. Solved here by scipy."""
+    K = np.linalg.solve(R, B.T @ X + N.T)
+    Acl = A - B @ K
+    L = sl.solve_continuous_lyapunov(Acl, -0.5 * (Xbar + Xbar.T))
+    L = 0.5 * (L + L.T)
+    return 2 * X @ L, -2 * X @ L @ K.T, L, K @ L @ K.T, -2 * L @ K.T
+
+
+@pytest.mark.parametrize("rho", [K_O_RHO, K_FRUGAL_RHO])
+def test_reverse_mode_is_the_adjoint_formula_and_jacfwd_equals_jacrev_on_the_vehicle(rho):
+    """jax.grad through the transposed tangent rule equals the explicit adjoint formula on the vehicle
+    (1e-10 relative; the former custom_vjp matched it to ~1e-16), and jacfwd equals jacrev."""
+    args = [jnp.asarray(v) for v in vehicle_problem(rho)]
+    rng = np.random.default_rng(7)
+    Xbar = rng.standard_normal(args[0].shape)
+    f = lambda *a: jnp.sum(jnp.asarray(Xbar) * care(*a))  # noqa: E731
+    g = jax.jit(jax.grad(f, argnums=(0, 1, 2, 3, 4)))(*args)
+    A, B, Q, R, N = (np.asarray(v) for v in args)
+    ref = _adjoint_formula(A, B, R, N, np.asarray(care(*args)), Xbar)
+    for name, a, b in zip("ABQRN", g, ref):
+        assert np.linalg.norm(np.asarray(a) - b) / np.linalg.norm(b) < 1e-10, name
+    h = lambda s: care(args[0], args[1], args[2] * s[0], args[3] * s[1], args[4] * s[2])  # noqa: E731
+    s0 = jnp.ones(3)
+    Jf, Jr = jax.jacfwd(h)(s0), jax.jacrev(h)(s0)
+    assert float(jnp.linalg.norm(Jf - Jr) / jnp.linalg.norm(Jf)) < 1e-10
+
+
+def test_derivatives_under_vmap_and_jit():
+    """The linear solve of the tangent rule batched: vmap over a primal (R, a constant of the solve) and over
+    tangents, of grad and of jvp, under jit, equals one-by-one derivatives."""
+    A, B, Q, R, N = [jnp.asarray(v) for v in vehicle_problem(K_O_RHO)]
+    rng = np.random.default_rng(5)
+    Wt = jnp.asarray(rng.standard_normal(A.shape))
+    dR = jnp.asarray(rng.standard_normal(R.shape))
+    dR = dR + dR.T
+    Rs = jnp.stack([R, 2 * R, 3 * R])
+    f = lambda R: jnp.sum(Wt * care(A, B, Q, R, N))  # noqa: E731
+    tan = lambda R, dR: jax.jvp(lambda r: care(A, B, Q, r, N), (R,), (dR,))[1]  # noqa: E731
+    gb = jax.jit(jax.vmap(jax.grad(f)))(Rs)
+    tb = jax.jit(jax.vmap(tan))(Rs, jnp.stack([dR, -dR, 0.5 * dR]))
+    tt = jax.jit(jax.vmap(tan, in_axes=(None, 0)))(R, jnp.stack([dR, -dR]))  # jacfwd's pattern
+    for k, c in enumerate((1.0, -1.0, 0.5)):
+        g1 = jax.grad(f)(Rs[k])
+        assert float(jnp.linalg.norm(gb[k] - g1) / jnp.linalg.norm(g1)) < 1e-12
+        t1 = tan(Rs[k], c * dR)
+        assert float(jnp.linalg.norm(tb[k] - t1) / jnp.linalg.norm(t1)) < 1e-12
+        assert float(jnp.sum(Wt * t1)) == pytest.approx(float(jnp.sum(g1 * c * dR)), rel=1e-11)
+    t0 = tan(R, dR)
+    assert float(jnp.linalg.norm(tt[0] - t0) / jnp.linalg.norm(t0)) < 1e-12
+    assert float(jnp.linalg.norm(tt[1] + t0) / jnp.linalg.norm(t0)) < 1e-12
 
 
 def test_lyapunov_solver_matches_scipy_and_falls_back_when_nearly_defective():

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import railsusp_jax as rs
-from railsusp_jax.control import K_O_RHO, close_loop, design_gain
+from railsusp_jax.control import K_O_RHO, close_loop, lqr_design
 from railsusp_jax.metrics import c_eq_at_zero_energy, electrical_energy, electrical_from_works, eq17_energy
 from railsusp_jax.model import ActuatorParams
 from railsusp_jax.simulate import DiffraxSimulator, FOHSimulator, wheelset_inputs
@@ -35,7 +35,7 @@ def test_energy_converges_with_substeps(params, section1):
 
 
 def test_foh_and_diffrax_agree(params, short_track):
-    K = design_gain(params, jnp.asarray(K_O_RHO))
+    K = lqr_design(params, jnp.asarray(K_O_RHO)).K
     sysm = close_loop(params, K, ACT)
     w, dt = wheelset_inputs(short_track, params, substeps=4)
     a = FOHSimulator()(sysm, w, dt)
@@ -112,10 +112,9 @@ def test_gradient_wrt_rho_through_actuator(em_grad):
 
 
 def test_eq17_zero_energy_c_eq_by_newton(params, section1):
-    from railsusp_jax.control import closed_loop_system
     from railsusp_jax.metrics import actuator_signals
     from railsusp_jax.simulate import simulate
-    res = simulate(closed_loop_system(params, design_gain(params, jnp.asarray(K_O_RHO))), section1)
+    res = simulate(close_loop(params, lqr_design(params, jnp.asarray(K_O_RHO)).K), section1)
     U, zd = actuator_signals(res)
     c = c_eq_at_zero_energy(res, mu=0.0)
     assert abs(float(eq17_energy(res, c).W)) < 1e-6
@@ -138,7 +137,7 @@ def test_saturation_option(params, short_track):
     from railsusp_jax.control import saturated_system
     from railsusp_jax.model import active_plant
     from railsusp_jax.simulate import simulate
-    K = design_gain(params, jnp.asarray(K_O_RHO))
+    K = lqr_design(params, jnp.asarray(K_O_RHO)).K
     sim = jax.jit(DiffraxSimulator(rtol=1e-8, atol=1e-10))
     lin = simulate(close_loop(params, K, ACT), short_track, substeps=4)
     free = simulate(saturated_system(active_plant(params), ACT, K), short_track, substeps=4, simulator=sim)

@@ -2,7 +2,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from railsusp_jax.control import K_O_RHO, closed_loop_system, design_gain
+from railsusp_jax.control import K_O_RHO, close_loop, lqr_design
 from railsusp_jax.metrics import (actuator_signals, cumulative_trapezoid, energy, energy_grid, energy_history,
                                   mechanical_works, trapezoid)
 from railsusp_jax.model import eq14_power_parts
@@ -10,8 +10,8 @@ from railsusp_jax.simulate import simulate
 
 
 def _run(params, track, substeps=1):
-    K = design_gain(params, jnp.asarray(K_O_RHO))
-    return simulate(closed_loop_system(params, K), track, substeps=substeps)
+    K = lqr_design(params, jnp.asarray(K_O_RHO)).K
+    return simulate(close_loop(params, K), track, substeps=substeps)
 
 
 def _power_parts_energy(res, eta, mu):
@@ -36,8 +36,8 @@ def test_energy_identity_holds(params, section1):
         assert abs(float(W - W_id)) <= 1e-10 * max(1.0, float(Ap + Am))
         assert float(Ep) >= 0 >= float(Em)
     # passive dampers only dissipate: all mechanical power is negative
-    from railsusp_jax.model import passive_system
-    rp = simulate(passive_system(params), section1)
+    from railsusp_jax.model import passive
+    rp = simulate(passive(params), section1)
     ep = energy(rp, 0.35, 0.0)
     assert float(ep.E_plus) == 0.0 and float(ep.E_minus) < 0
 

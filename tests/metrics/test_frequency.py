@@ -6,10 +6,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from railsusp_jax.control import K_O_RHO, closed_loop_system, design_gain
+from railsusp_jax.control import K_O_RHO, close_loop, lqr_design
 from railsusp_jax.metrics import energy, ride_indices
 from railsusp_jax.metrics import frequency as spectral
-from railsusp_jax.model import passive_system
+from railsusp_jax.model import passive
 from railsusp_jax.simulate import simulate
 from railsusp_jax.track import synthesize_track
 from tests._helpers import central_difference
@@ -32,8 +32,8 @@ def grid():
 @pytest.mark.parametrize("controller", ["passive", "lqr"])
 def test_spectral_ride_within_3_percent_of_time_domain(params, long_track, grid, controller):
     om, St = grid
-    sysm = passive_system(params) if controller == "passive" else closed_loop_system(
-        params, design_gain(params, jnp.asarray(K_O_RHO)))
+    sysm = passive(params) if controller == "passive" else close_loop(
+        params, lqr_design(params, jnp.asarray(K_O_RHO)).K)
     sr = spectral.spectral_ride(sysm, St, om)
     ri = ride_indices(simulate(sysm, long_track))
     for k in ("yc", "yc1", "yc2", "yca", "psic", "thetac"):
@@ -43,7 +43,7 @@ def test_spectral_ride_within_3_percent_of_time_domain(params, long_track, grid,
 @pytest.mark.parametrize("eta,mu", [(0.25, 0.0), (0.45, 0.1), (0.1, 0.3)])
 def test_expected_energy_rate_within_5_percent(params, long_track, grid, eta, mu):
     om, St = grid
-    sysm = closed_loop_system(params, design_gain(params, jnp.asarray(K_O_RHO)))
+    sysm = close_loop(params, lqr_design(params, jnp.asarray(K_O_RHO)).K)
     e = spectral.expected_energy_rate(sysm, St, om, eta, mu)
     res = simulate(sysm, long_track)
     T = float(res.dt) * (res.y.shape[0] - 1)
@@ -57,7 +57,7 @@ def test_expected_energy_gradient_wrt_rho(params, grid):
     om, St = grid
 
     def W(rho):
-        sysm = closed_loop_system(params, design_gain(params, rho))
+        sysm = close_loop(params, lqr_design(params, rho).K)
         return spectral.expected_energy_rate(sysm, St, om, 0.25, 0.0).W
 
     f = jax.jit(W)
@@ -79,7 +79,7 @@ def test_eigenbasis_frequency_response_and_its_jvp_match_dense_solves(params):
     Jordan block (singular eigenvectors) the LU fallback gives the dense answer too."""
     from railsusp_jax.metrics._frequency import _resolvent_outputs
 
-    sysm = closed_loop_system(params, design_gain(params, K_O_RHO))
+    sysm = close_loop(params, lqr_design(params, K_O_RHO).K)
     A, E, C, D = (np.asarray(v) for v in (sysm.A, sysm.E, sysm.C, sysm.D))
     om = np.geomspace(1.0, 600.0, 97)
     H = np.asarray(_resolvent_outputs(*(jnp.asarray(v) for v in (A, E, C, D)), jnp.asarray(om)))
@@ -113,14 +113,13 @@ def test_loop_frequency_response_equals_the_closed_loop_one_with_its_derivatives
     """The loop form (rank-2 tangent in the gain) equals frequency_response(close_loop(plant, K)) in value and
     in its JVP w.r.t. the LQR weights (through K), and its general JVP path (a plant matrix varied) matches
     central differences (step study)."""
-    from railsusp_jax.control import close_loop, lqr_design
     from railsusp_jax.model import active_plant
 
     plant = active_plant(params)
     om = jnp.asarray(np.geomspace(1.0, 600.0, 97))
 
     def both(logr):
-        sol = lqr_design(plant, jnp.exp(logr), forward_mode=True)
+        sol = lqr_design(plant, jnp.exp(logr))
         return (spectral.loop_frequency_response(sol.plant, sol.K, om),
                 spectral.frequency_response(close_loop(params, sol), om))
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import railsusp_jax as rs
-from railsusp_jax.control import build_system
+from railsusp_jax.control import LQR, Passive, build_system
 from railsusp_jax.metrics import actuator_duty, deflections, electrical_works, long_run_summary, mechanical_works, ride
 from railsusp_jax.simulate import simulate
 
@@ -18,7 +18,7 @@ def track():
 def test_chunked_equals_unchunked(params, track, kind):
     act = rs.ActuatorParams() if kind == "electromechanical" else None
     sub = 4 if act is not None else 1
-    system, _ = build_system(params, "passive" if kind == "passive" else "lqr", None, act)
+    system, _ = build_system(params, Passive() if kind == "passive" else LQR(), None, act)
     sim = simulate(system, track, substeps=sub)
     s = long_run_summary(system, track, substeps=sub, chunk=2999, actuator=act)  # ragged chunks, several of them
     assert s.samples == sim.y.shape[0] and s.t_chunks.shape[0] > 3

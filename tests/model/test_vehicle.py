@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import railsusp_jax as rs
-from railsusp_jax.model import IDX, NQ, build_model, passive_system
+from railsusp_jax.model import IDX, NQ, build_model, passive
 
 
 def paper_forces(p, q, qd, U, yr):
@@ -124,7 +124,7 @@ def test_passive_vehicle_stable_at_50(params):
 
 def test_passive_output_U_is_damper_force(params, short_track):
     from railsusp_jax.simulate import simulate
-    r = simulate(passive_system(params), short_track)
+    r = simulate(passive(params), short_track)
     np.testing.assert_allclose(np.asarray(r["U1"]), -params.secondary_lateral_damping * np.asarray(r["zdot1"]))
 
 

@@ -5,7 +5,7 @@ import pytest
 import scipy.signal
 
 from railsusp_jax.metrics import ride_indices
-from railsusp_jax.model import passive_system
+from railsusp_jax.model import passive
 from railsusp_jax.simulate import DiffraxSimulator, FOHSimulator, simulate, wheelset_inputs
 
 
@@ -23,7 +23,7 @@ def test_wheelset_inputs_delays(params, short_track):
         np.testing.assert_allclose(np.asarray(w[lag:, i]), y[: y.size - lag], atol=1e-15)
         assert np.all(np.asarray(w[:lag, i]) == 0.0)
     # a system carries the speed and offsets it was built for: the same inputs
-    ws, dts = wheelset_inputs(short_track, passive_system(params))
+    ws, dts = wheelset_inputs(short_track, passive(params))
     np.testing.assert_array_equal(np.asarray(ws), np.asarray(w))
     assert float(dts) == float(dt)
 
@@ -43,7 +43,7 @@ def test_uniform_interpolation_equals_numpy_interp():
 
 
 def test_foh_diffrax_lsim_agree(params, short_track):
-    sys = passive_system(params)
+    sys = passive(params)
     w, dt = wheelset_inputs(short_track, params)
     foh = FOHSimulator()(sys, w, dt)
     dfx = jax.jit(DiffraxSimulator(rtol=1e-11, atol=1e-13))(sys, w, dt)
@@ -63,7 +63,7 @@ def test_foh_diffrax_lsim_agree(params, short_track):
 def test_vmap_over_speed_matches_loop(params, short_track):
     def yca(v):
         p = params.replace(speed=v)
-        return ride_indices(simulate(passive_system(p), short_track))["yca"]
+        return ride_indices(simulate(passive(p), short_track))["yca"]
 
     vs = jnp.array([30.0, 50.0, 70.0])
     batched = jax.jit(jax.vmap(yca))(vs)
@@ -73,7 +73,7 @@ def test_vmap_over_speed_matches_loop(params, short_track):
 
 def test_gradient_wrt_speed_and_stiffness_matches_fd(params, short_track):
     def yca(p):
-        return ride_indices(simulate(passive_system(p), short_track))["yca"]
+        return ride_indices(simulate(passive(p), short_track))["yca"]
 
     f = jax.jit(yca)
     g = jax.jit(jax.grad(yca))(params)
@@ -85,7 +85,7 @@ def test_gradient_wrt_speed_and_stiffness_matches_fd(params, short_track):
 
 
 def test_passive_section1_ride_per_mm_near_paper(params, section1):
-    ind = ride_indices(simulate(passive_system(params), section1))
+    ind = ride_indices(simulate(passive(params), section1))
     yca_mm = float(ind["yca"]) * 1e3
     # Table I: 64.0 mm/s^2 per mm (track 1); synthetic stand-in -> within 15 %
     assert 64.0 * 0.85 < yca_mm < 64.0 * 1.15
@@ -99,8 +99,8 @@ def test_padded_track_gives_identical_results(params):
     from railsusp_jax.track import pad_track
     t = rs.bundled_track("section3")
     tp = pad_track(t, 9000)
-    a = simulate(passive_system(params), t)
-    b = simulate(passive_system(params), tp)
+    a = simulate(passive(params), t)
+    b = simulate(passive(params), tp)
     ia, ib = ride_indices(a), ride_indices(b)
     for k in ia:
         assert abs(float(ib[k] / ia[k]) - 1) < 1e-12, k
