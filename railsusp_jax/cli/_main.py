@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import re
 import sys
 
 from .._errors import NumericalError
@@ -45,12 +46,34 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     return ap
 
 
+#: library parameter names -> the command-line options that set them: the library's messages name
+#: parameters ("energy_margin: ...", "force=True overwrites it"), the CLI's name its options
+OPTION_OF = {
+    "vary": "--vary", "space": "--vary", "force": "--force", "resume": "--resume", "out": "--out",
+    "constraint": "--ensemble-constraint", "energy_constraint": "--ensemble-constraint",
+    "energy_margin": "--energy-margin", "band_m": "--band", "band": "--band", "rms_mm": "--rms", "rms": "--rms",
+    "psd": "--psd", "points": "--points", "etas": "--design-map", "mus": "--design-map", "nodes": "--map-nodes",
+    "tol": "--map-tol", "budget": "--budget", "validation": "--validate-realisations", "objective": "--objective",
+    "bounds": "--bounds", "eta": "--eta", "mu": "--mu", "tracks": "--tracks", "controller": "--controller",
+    "actuator": "--actuator", "voltage_limit": "--voltage-limit",
+}
+_LEADING = re.compile(r"^(" + "|".join(sorted(map(re.escape, OPTION_OF), key=len, reverse=True)) + r"):(?=\s|$)")
+_FLAG = re.compile(r"\b(" + "|".join(sorted(map(re.escape, OPTION_OF), key=len, reverse=True)) + r")=True\b")
+
+
+def _as_options(text: str) -> str:
+    """A library message in the CLI's words: a leading ``param:`` and every ``param=True`` become the
+    option (``energy_margin: ...`` -> ``--energy-margin: ...``, ``force=True`` -> ``--force``)."""
+    text = _LEADING.sub(lambda m: OPTION_OF[m.group(1)] + ":", text, count=1)
+    return _FLAG.sub(lambda m: OPTION_OF[m.group(1)], text)
+
+
 def _message(exc: BaseException) -> str:
     if isinstance(exc, OSError) and exc.filename is not None:
         return f"{exc.filename}: {exc.strerror or exc}"
     if isinstance(exc, KeyError) and exc.args:
-        return str(exc.args[0])
-    return " ".join(str(exc).split()) or type(exc).__name__
+        return _as_options(str(exc.args[0]))
+    return _as_options(" ".join(str(exc).split()) or type(exc).__name__)
 
 
 def _fail(code: int, text: str) -> int:

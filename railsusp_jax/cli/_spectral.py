@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control import build_system
+from ..control import CONTROLLERS, build_system
 from ..metrics import RIDE_KEYS, RIDE_UNITS, expected_energy_rate, frequency, omega_grid, output_psd, spectral_ride, wd
 from ..model import ActuatorParams
 from ..track import resolve_track
@@ -38,7 +38,7 @@ def run(args) -> int:
     if args.controller == "passive" and args.actuator == "electromechanical":
         raise ValueError("spectral: --actuator electromechanical needs --controller lqr")
     act = (actuator(args) or ActuatorParams()) if args.actuator == "electromechanical" else None
-    sysm, sol = build_system(p, args.controller, args.rho, act)
+    sysm, sol = build_system(p, CONTROLLERS[args.controller](), args.rho, act)
     if sol is not None:
         sol.check()  # raises RiccatiError on an untrustworthy solve
     sr = spectral_ride(sysm, St, om)

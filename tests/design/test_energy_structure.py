@@ -49,10 +49,10 @@ def test_best_ride_depends_on_eta_and_mu_only_through_r(params, section1):
     q = r / (1 - mu2)  # (1 - eta) / (1 + eta) = q
     eta2 = (1 - q) / (1 + q)
     assert _r(eta2, mu2) == pytest.approx(r, rel=1e-14)
-    a, b = optimize(problem, eta=0.35, mu=0.0), optimize(problem, eta=eta2, mu=mu2)
+    a, b = optimize(problem.at(eta=0.35, mu=0.0)), optimize(problem.at(eta=eta2, mu=mu2))
     assert "W[section1-200m]" in a.active and "W[section1-200m]" in b.active
     assert b.objective == pytest.approx(a.objective, rel=1e-6)
     np.testing.assert_allclose(b.x, a.x, atol=1e-4)
     # and a different r gives a different optimum (the test can fail)
-    c = optimize(problem, eta=0.25, mu=0.0)
+    c = optimize(problem.at(eta=0.25, mu=0.0))
     assert abs(c.objective - a.objective) > 1e-3

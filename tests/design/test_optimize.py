@@ -7,7 +7,8 @@ import pytest
 
 import railsusp_jax as rs
 from railsusp_jax.control import K_O_RHO
-from railsusp_jax.design import CoDesignProblem, DesignSpace, design_map, kkt_residual, optimize
+from railsusp_jax.design import (SLSQP, AugmentedLagrangian, CoDesignProblem, DesignSpace, ElectromechanicalActuator,
+                                 GuardedProblem, optimize)
 from railsusp_jax.studies._batch import lqr_study, passive_study
 from railsusp_jax.track import make_track
 
@@ -16,7 +17,7 @@ from railsusp_jax.track import make_track
 def opt(params, section1):
     """--vary rho on section1, eta 35 %, mu 0 (rho2 holds the scale gauge)."""
     space = DesignSpace.create(("rho1", "rho2", "rho3", "rho4"))
-    return optimize(CoDesignProblem((section1,), params, space), eta=0.35, mu=0.0)
+    return optimize(CoDesignProblem((section1,), params, space).at(eta=0.35, mu=0.0))
 
 
 def _ko_line_at_zero_energy(params, track, eta=0.35, mu=0.0):
@@ -59,18 +60,18 @@ def test_kkt_conditions_hold(opt):
     assert np.all(lam >= -1e-8)
     assert lam[0] > 0.5  # energy multiplier: the constraint binds
     assert np.all(lam[1:] < 1e-8)  # strokes and stability are slack
-    assert kkt_residual(opt, lam) < 1e-4
+    assert opt.kkt_residual_at(lam) < 1e-4
     assert opt.kkt_residual < 1e-4
     np.testing.assert_allclose(opt.multipliers[0], lam[0], rtol=1e-3)
     # a wrong multiplier must fail the check (the test can fail)
-    assert kkt_residual(opt, lam * 1.5) > 1e-2
+    assert opt.kkt_residual_at(lam * 1.5) > 1e-2
 
 
 def test_gauge_scale_invariance(params, section1):
     """K(c rho) = K(rho): the reason rho2 is held when all four weights are free."""
-    from railsusp_jax.control import design_gain
+    from railsusp_jax.control import lqr_design
     r = jnp.asarray(K_O_RHO)
-    np.testing.assert_allclose(design_gain(params, 7.3 * r), design_gain(params, r), rtol=1e-8, atol=1e-12)
+    np.testing.assert_allclose(lqr_design(params, 7.3 * r).K, lqr_design(params, r).K, rtol=1e-8, atol=1e-12)
     assert DesignSpace.create(("rho1", "rho2", "rho3", "rho4")).names == ("rho1", "rho3", "rho4")
     assert DesignSpace.create(("rho1", "rho2", "rho3", "rho4"), fix_scale=False).gauge is None
 
@@ -85,25 +86,30 @@ def short_problem(params, section1):
 
 @pytest.fixture(scope="module")
 def dmap(short_problem):
-    return design_map(short_problem, etas=[0.30, 0.40], mus=[0.05])
+    """The augmented Lagrangian at every (eta, mu) of the grid (etas x mus), one solve per point."""
+    etas, mus = [0.30, 0.40], [0.05]
+    return {"eta": etas, "mu": mus,
+            "solutions": [[optimize(short_problem.at(eta=e, mu=m), AugmentedLagrangian()) for m in mus] for e in etas]}
 
 
 @pytest.mark.slow
 def test_design_map_matches_single_slsqp_optimisations(short_problem, dmap):
-    """The vmapped augmented Lagrangian (pure JAX, optax L-BFGS) agrees with SLSQP point by point."""
+    """The augmented Lagrangian (pure JAX, optax L-BFGS) agrees with SLSQP point by point."""
     for i, eta in enumerate(dmap["eta"]):
         for j, mu in enumerate(dmap["mu"]):
-            r = optimize(short_problem, eta=eta, mu=mu)
-            assert dmap["max_violation"][i, j] < 1e-8
-            assert dmap["objective"][i, j] == pytest.approx(r.objective, rel=1e-6)
-            np.testing.assert_allclose(dmap["x"][i, j], r.x, atol=1e-4)  # log design
-            np.testing.assert_allclose(dmap["multipliers"][i, j, 0], r.solver_multipliers[0], rtol=1e-3)
+            r = optimize(short_problem.at(eta=eta, mu=mu))
+            a = dmap["solutions"][i][j]
+            assert a.solver == "auglag"
+            assert a.max_violation < 1e-8
+            assert a.objective == pytest.approx(r.objective, rel=1e-6)
+            np.testing.assert_allclose(a.x, r.x, atol=1e-4)  # log design
+            np.testing.assert_allclose(a.solver_multipliers[0], r.solver_multipliers[0], rtol=1e-3)
 
 
 @pytest.mark.slow
 def test_design_map_trend(dmap):
     """Higher actuator loss leaves less to spend: the best ride gets worse."""
-    obj = dmap["objective"]
+    obj = np.array([[a.objective for a in row] for row in dmap["solutions"]])
     assert obj[1, 0] > obj[0, 0]
 
 
@@ -118,9 +124,9 @@ def test_electromechanical_design_self_powered_on_three_tracks(params, three_sho
     """mu = 15 %: one design (rho4, k_t, n) with W_elec <= 0 on all three tracks at once (200 m of each here;
     the full tracks with rho13, rho4, k_t, n, r_arm free: experiments/optimised.py and the README)."""
     space = DesignSpace.create(("rho4", "k_t", "n"))
-    prob = CoDesignProblem(three_short, params, space, actuator_model="electromechanical")
-    r = optimize(prob, eta=0.35, mu=0.15, maxiter=60, strict=False)
-    rep = prob.report(r.x, 0.35, 0.15)
+    prob = CoDesignProblem(three_short, params, space, actuator=ElectromechanicalActuator()).at(eta=0.35, mu=0.15)
+    r = optimize(prob, SLSQP(maxiter=60, strict=False))
+    rep = prob.report(r.x)
     assert r.max_violation < 1e-6
     for t in three_short:
         d = rep["per_track"][t.name]
@@ -136,7 +142,7 @@ def test_stalled_line_search_is_restarted(params):
     """On the calibrated section2, SLSQP's line search stalls (mode 8) with W <= 0 met only to ~4e-5 J; the
     driver restarts from there instead of failing (this ended `railsusp reproduce` before the restart)."""
     space = DesignSpace.create(("rho1", "rho2", "rho3", "rho4"))
-    r = optimize(CoDesignProblem((rs.bundled_track("section2"),), params, space), eta=0.35, mu=0.0)
+    r = optimize(CoDesignProblem((rs.bundled_track("section2"),), params, space).at(eta=0.35, mu=0.0))
     assert r.max_violation <= 1e-6 and r.kkt_residual < 1e-4
     assert "W[section2]" in r.active
 
@@ -147,42 +153,57 @@ def test_guarded_design_improves_the_guarded_ride(params, short_track):
     guard acts: the optimum rides better than the paper's K_o under the same guard, with the final storage
     constraint met (the Jacobian is FD-checked in tests/control/test_switching.py)."""
     from railsusp_jax.control import SwitchingSettings
-    from railsusp_jax.design import guarded_run, optimize_guarded
 
     s = SwitchingSettings(E_ini=-49.0, E_th=-50.0, mu=0.15)
     short_track = short_track.crop(0.0, 200.0)
-    r = optimize_guarded(params, short_track, s, budget_J=0.0, maxiter=6)
-    assert r.final_storage_J <= s.E_ini + 1e-4
-    assert r.objective < r.start["objective"] - 1e-3
-    assert r.max_rise_J <= s.guard_margin_J + 0.5
-    v = np.asarray(guarded_run(params, short_track, s)(jnp.log(jnp.array([r.design["rho1"], r.design["rho4"]]))))
+    gp = GuardedProblem(short_track, params, s, budget=0.0)
+    r = optimize(gp, SLSQP(maxiter=6, tol=1e-9, strict=False))
+    rep = gp.report(r.x)
+    assert rep["final_storage_J"] <= s.E_ini + 1e-4
+    start = r.history[0]  # the paper's K_o (rho1 = rho3, rho4)
+    np.testing.assert_allclose(start["x"], np.log([K_O_RHO[0], K_O_RHO[3]]), rtol=0, atol=1e-12)
+    assert r.objective < start["objective"] - 1e-3
+    assert rep["max_rise_J"] <= s.guard_margin_J + 0.5
+    v = np.asarray(gp.compiled_vector(jnp.log(jnp.array([r.design["rho1"], r.design["rho4"]]))))
     assert v[0] == pytest.approx(r.objective, rel=1e-12)
 
 
-class _ToyEvaluator:
-    """[f, c1, c2] of x in R^3: f = |x|^2, c1 = 1 - x0 - x1^3 (nonlinear, active), c2 = x2 - 5 (inactive)."""
+class _ToyProblem:
+    """[f, c1, c2] of x in R^3: f = |x|^2, c1 = 1 - x0 - x1^3 (nonlinear, active), c2 = x2 - 5 (inactive); the
+    part of a problem that :class:`~railsusp_jax.design._evaluator.Evaluator` uses."""
 
-    def raw(self, x):
+    values_from_jacobian = False
+
+    def constraint_names(self):
+        return ["c1", "c2"]
+
+    def compiled_jacobian(self, x):
+        x = np.asarray(x, dtype=float)
         v = np.array([x @ x, 1.0 - x[0] - x[1] ** 3, x[2] - 5.0])
         J = np.array([2 * x, [-1.0, -3 * x[1] ** 2, 0.0], [0.0, 0.0, 1.0]])
         return v, J
 
-    def _entry(self, x, need_jacobian):
-        return [None, None, False]
+    def compiled_vector(self, x):
+        return self.compiled_jacobian(x)[0]
+
+    def describe(self, x):
+        return {f"x{i}": float(v) for i, v in enumerate(x)}
 
 
 def test_slightly_infeasible_stall_is_projected_onto_the_active_constraints():
     """SLSQP can stop ("Positive directional derivative") with an active constraint violated by ~1e-6
-    (seen at a design-map grid point): solve() then takes Gauss-Newton steps on the active constraints."""
-    from railsusp_jax.design._scipy_driver import restore_feasibility
+    (seen at a design-map grid point): the SLSQP solver then takes Gauss-Newton steps on the active constraints."""
+    from railsusp_jax.design._evaluator import Evaluator
+    from railsusp_jax.design._solvers import restore_feasibility
     lo, hi = np.full(3, -10.0), np.full(3, 10.0)
     x = np.array([0.3, 0.9, 0.2])
     x[0] = 1.0 - x[1] ** 3 - 2e-6  # c1 = 2e-6: violated by a hair
-    ev = _ToyEvaluator()
-    v0, _ = ev.raw(x)
+    ev = Evaluator(_ToyProblem())
+    raw = _ToyProblem().compiled_jacobian
+    v0, _ = raw(x)
     assert 1e-6 < v0[1] < 1e-5
     xr = restore_feasibility(ev, x, lo, hi)
-    v, _ = ev.raw(xr)
+    v, _ = raw(xr)
     assert v[1:].max() <= 1e-9 and abs(v[1]) <= 1e-9  # on the active constraint, the inactive one untouched
     assert np.linalg.norm(xr - x) < 1e-5 and xr[2] == x[2]
     # a start far outside, or already feasible, is left alone
@@ -192,4 +213,4 @@ def test_slightly_infeasible_stall_is_projected_onto_the_active_constraints():
     lo2 = lo.copy()
     lo2[1] = x[1]
     xb = restore_feasibility(ev, x, lo2, hi)
-    assert xb[1] == x[1] and abs(ev.raw(xb)[0][1]) <= 1e-9
+    assert xb[1] == x[1] and abs(raw(xb)[0][1]) <= 1e-9

@@ -8,6 +8,7 @@ import pytest
 
 import railsusp_jax as rs
 from railsusp_jax.cli import main
+from railsusp_jax.control import LQR, Passive, Switching
 from railsusp_jax.model import ActuatorParams
 from railsusp_jax.studies import case_json, run_case
 
@@ -33,9 +34,9 @@ def test_scenario_A_keeps_store_B_drains_ride_between(params, name, capsys):
         A = json.loads(capsys.readouterr().out)
         assert rc == 0 and set(A["ride"]) >= set(RIDE) and "storage_J" in A and "switch_times_s" in A
     else:
-        A = case_json(run_case(t, params, controller="switching", actuator="electromechanical", mu=0.15))
-    B = case_json(run_case(t, params, controller="lqr", actuator="electromechanical", mu=0.15))
-    C = case_json(run_case(t, params, controller="passive"))
+        A = case_json(run_case(t, params, controller=Switching(), act=ACT, mu=0.15))
+    B = case_json(run_case(t, params, controller=LQR(), act=ACT, mu=0.15))
+    C = case_json(run_case(t, params, controller=Passive()))
     E_th = -50.0
     print(name, "A max rise", A["max_storage_J"] - E_th, "B max rise", B["max_storage_J"] - E_th,
           "switches/min", A["switches_per_minute"])
@@ -56,13 +57,13 @@ def test_scenario_A_keeps_store_B_drains_ride_between(params, name, capsys):
 
 def test_unstable_loop_is_reported(params, section1):
     bad = ACT.replace(pi_proportional_gain=600.0)
-    with pytest.raises(ValueError, match="unstable"):
-        run_case(section1, params, controller="lqr", actuator="electromechanical", act=bad)
+    with pytest.raises(rs.UnstableSystemError, match="unstable"):  # a NumericalError (no longer a ValueError)
+        run_case(section1, params, controller=LQR(), act=bad)
 
 
 def test_limited_run_through_run_case_carries_storage(params, short_track):
     """The public path with limits (scenario B storage included) runs and respects the limit."""
-    d = case_json(run_case(short_track, params, controller="lqr", actuator="electromechanical", mu=0.15,
+    d = case_json(run_case(short_track, params, controller=LQR(), act=ACT, mu=0.15,
                            voltage_limit=60.0))
     assert d["engine"] == "diffrax" and d["actuator"]["peak_voltage_V"] <= 60.0 * (1 + 1e-12)
     assert len(d["storage_J"]) > 10 and abs(d["storage_J"][0] - (-50.0)) < 1e-12
@@ -71,14 +72,16 @@ def test_limited_run_through_run_case_carries_storage(params, short_track):
 
 def test_typed_case_result(params, short_track):
     """run_case returns a typed result; its JSON carries the same numbers."""
-    r = run_case(short_track, params, controller="lqr", eta=0.35, mu=0.0)
+    r = run_case(short_track, params, controller=LQR(), eta=0.35, mu=0.0)
     assert isinstance(r.ride, rs.RideIndices) and isinstance(r.energy, rs.EnergyFlows)
     d = case_json(r)
     assert d["ride"]["yca"] == pytest.approx(float(r.ride.yca) * 1e3, rel=1e-15)
     assert d["energy"]["W"] == pytest.approx(float(r.energy.W), rel=1e-15)
     assert d["scenario"] == "B" and d["storage_J"][0] == pytest.approx(-50.0)
-    with pytest.raises(ValueError, match="unknown controller"):
-        run_case(short_track, params, controller="hinf")
+    # an unknown controller (anything but a controller object, an old name included) is refused
+    for bad in ("hinf", "lqr"):
+        with pytest.raises(ValueError, match="controller: expected a controller object"):
+            run_case(short_track, params, controller=bad)
 
 
 @pytest.mark.slow
@@ -96,9 +99,9 @@ def test_guarded_law_holds_the_store_on_every_track(params, name, capsys):
     assert max(G["storage_J"]) <= E_th + 5.0
     assert G["guard"]["max_rise_above_E_th_J"] <= 5.0
     t = rs.bundled_track(name)
-    A = case_json(run_case(t, params, controller="switching", actuator="electromechanical", mu=0.15))
+    A = case_json(run_case(t, params, controller=Switching(), act=ACT, mu=0.15))
     print(name, "paper's law: max rise", A["max_storage_J"] - E_th, "guarded:", max(G["storage_J"]) - E_th)
-    B = case_json(run_case(t, params, controller="lqr", actuator="electromechanical", mu=0.15))
-    C = case_json(run_case(t, params, controller="passive"))
+    B = case_json(run_case(t, params, controller=LQR(), act=ACT, mu=0.15))
+    C = case_json(run_case(t, params, controller=Passive()))
     for k in RIDE:
         assert B["ride"][k] <= G["ride"][k] <= C["ride"][k], k

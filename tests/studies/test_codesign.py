@@ -4,6 +4,8 @@ import json
 
 import pytest
 
+from railsusp_jax.design import SLSQP, CoDesignProblem, IdealActuator, Store
+from railsusp_jax.model import VehicleParams
 from railsusp_jax.studies import run_codesign
 from railsusp_jax.cli import main
 from railsusp_jax.track import write_track
@@ -32,18 +34,23 @@ def test_cli_json_contract(short_csv, tmp_path, capsys):
     assert ck["finished"] and len(ck["history"]) == len(res["history"])
 
 
+def problem(track, vary="rho", eta=0.35, mu=0.0):
+    """The old ``run_codesign([track], vary=, eta=, mu=)`` problem (ideal actuator, K_o's start)."""
+    return CoDesignProblem((track,), VehicleParams(), vary, actuator=IdealActuator(eta=eta), store=Store(mu=mu))
+
+
 def test_interrupted_run_resumes_to_the_same_optimum(short_track, tmp_path):
-    full = run_codesign([short_track], vary="rho13,rho4", validate=[], exact_check=False)
+    full = run_codesign(problem(short_track, "rho13,rho4"), validate=[])
 
     def interrupt(e):
         if e["iteration"] == 3:
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        run_codesign([short_track], vary="rho13,rho4", validate=[], out=tmp_path, progress=interrupt)
+        run_codesign(problem(short_track, "rho13,rho4"), validate=[], out=tmp_path, callbacks=[interrupt])
     ck = json.loads((tmp_path / "checkpoint.json").read_text())
     assert len(ck["history"]) == 4 and not ck["finished"]  # iterations 0..3 are kept
-    res = run_codesign([short_track], vary="rho13,rho4", validate=[], out=tmp_path, resume=True, exact_check=False)
+    res = run_codesign(problem(short_track, "rho13,rho4"), validate=[], out=tmp_path, resume=True)
     assert res["history"][:4] == [{k: v for k, v in h.items() if k != "x"} for h in ck["history"]]
     assert res["objective"] == pytest.approx(full["objective"], rel=1e-7)
     for k in ("rho1", "rho4"):
@@ -53,13 +60,13 @@ def test_interrupted_run_resumes_to_the_same_optimum(short_track, tmp_path):
 def test_resume_refuses_other_problem(short_track, tmp_path):
     from railsusp_jax.design import OptimizationError
     try:  # two iterations may end infeasible (an error), the checkpoint is written either way
-        run_codesign([short_track], vary="rho13,rho4", validate=[], out=tmp_path, maxiter=2, exact_check=False)
+        run_codesign(problem(short_track, "rho13,rho4"), SLSQP(maxiter=2, strict=False), validate=[], out=tmp_path)
     except OptimizationError:
         pass
     with pytest.raises(ValueError, match="different problem"):
-        run_codesign([short_track], vary="rho13,rho4", eta=0.30, validate=[], out=tmp_path, resume=True)
-    with pytest.raises(ValueError, match="--resume needs --out"):
-        run_codesign([short_track], resume=True)
+        run_codesign(problem(short_track, "rho13,rho4", eta=0.30), validate=[], out=tmp_path, resume=True)
+    with pytest.raises(ValueError, match="resume: needs out"):
+        run_codesign(problem(short_track), resume=True)
 
 
 def test_cli_errors_name_the_problem(capsys):

@@ -3,9 +3,24 @@
 import numpy as np
 import pytest
 
-from railsusp_jax.design import CoDesignProblem, SpectralProblem, solve
-from railsusp_jax.studies import TrackClass, parse_ensemble, run_ensemble
+from railsusp_jax.cli._optimize import parse_ensemble
+from railsusp_jax.design import SLSQP, CoDesignProblem, IdealActuator, SpectralProblem, Store, optimize
+from railsusp_jax.studies import TrackClass, run_ensemble
 from tests._helpers import best_fd_error, fd_step_study
+
+
+def solve(problem, eta, mu, x0=None):
+    """The old ``solve(problem, eta, mu, x0=)``: ``optimize`` at (eta, mu) with SLSQP (strict, as before)."""
+    return optimize(problem.at(eta=eta, mu=mu), SLSQP(), x0=x0)
+
+
+def respectral(sp, **kw):
+    """The old ``SpectralProblem.replace``: the same spectral problem with some arguments changed."""
+    args = dict(psd=sp.psd, band_m=sp.band_m, rms_mm=sp.rms_mm, p=sp.p, space=sp.space, actuator=sp.actuator,
+                store=sp.store, objective=sp.objective, limits=sp.limits, points=sp.points,
+                peak_factor=sp.peak_factor, energy_margin=sp.energy_margin)
+    args.update(kw)
+    return SpectralProblem(**args)
 
 
 def test_parse_ensemble_spec():
@@ -29,7 +44,8 @@ def test_batched_tracks_give_the_per_track_values(params):
 
 @pytest.mark.slow
 def test_ensemble_design_is_self_powered_on_every_training_realisation(params):
-    res = run_ensemble(TrackClass("german-low", 3, 150.0), params, validation=3)
+    res = run_ensemble(TrackClass("german-low", 3, 150.0), params, actuator=IdealActuator(eta=0.35), store=Store(mu=0.0),
+                       validation=3)
     tr = res["training"]
     assert tr["ensemble"]["self_powered"] == 3 and tr["ensemble"]["worst_W_J"] <= 1e-6
     assert tr["single_realisation"]["worst_W_J"] >= tr["ensemble"]["worst_W_J"]
@@ -51,7 +67,8 @@ def test_quantile_constraint_bounds_the_gaussian_quantile(params):
 
 @pytest.fixture(scope="module")
 def spectral(params):
-    return SpectralProblem("german-low", (3.0, 80.0), 1.0, params, points=300)
+    return SpectralProblem("german-low", (3.0, 80.0), 1.0, params, actuator=IdealActuator(eta=0.35), store=Store(mu=0.0),
+                           points=300)
 
 
 def test_spectral_optimum_meets_the_expected_energy_bound(spectral):
@@ -60,7 +77,7 @@ def test_spectral_optimum_meets_the_expected_energy_bound(spectral):
     rep, ko = spectral.report(r.x), spectral.report(spectral.space.x0())
     assert abs(rep["W_ratio"]) < 1e-8 and rep["ride"]["yca"] < ko["ride"]["yca"]
     # level-free: the work ratio does not depend on the RMS, the ride scales with it
-    other = spectral.replace(rms_mm=2.5).report(r.x)
+    other = respectral(spectral, rms_mm=2.5).report(r.x)
     assert other["W_ratio"] == pytest.approx(rep["W_ratio"], abs=1e-12)
     assert other["ride"]["yca"] == pytest.approx(2.5 * rep["ride"]["yca"], rel=1e-10)
 
@@ -69,14 +86,14 @@ def test_spectral_energy_margin_is_met_and_costs_ride(spectral):
     """With a margin M the optimum sits on E[W] / (E+ + |E-|) = -M and rides worse than at M = 0 (the
     constraint is active at M = 0 too, so a tighter bound must cost ride)."""
     r0 = solve(spectral, 0.35, 0.0)
-    tight = spectral.replace(energy_margin=0.03)
+    tight = respectral(spectral, energy_margin=0.03)
     r = solve(tight, 0.35, 0.0, x0=r0.x)
     rep = tight.report(r.x)
     assert tight.constraint_names()[0] in r.active
     assert rep["W_ratio"] == pytest.approx(-0.03, abs=1e-8)
     assert r.objective > r0.objective
-    with pytest.raises(ValueError, match="--energy-margin"):
-        spectral.replace(energy_margin=1.0)
+    with pytest.raises(ValueError, match="energy_margin"):
+        respectral(spectral, energy_margin=1.0)
 
 
 def test_spectral_jacobian_matches_central_differences(spectral):

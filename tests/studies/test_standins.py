@@ -22,7 +22,7 @@ def test_bundled_track_regenerates_bit_for_bit(name, tmp_path):
 
 
 def test_legacy_generator_is_the_plain_band_limited_spectrum():
-    from railsusp_jax.studies import legacy_stand_in
+    from railsusp_jax.studies._calibration import legacy_stand_in
 
     t = legacy_stand_in("section1")
     prov = dict(t.provenance)
