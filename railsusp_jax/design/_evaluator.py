@@ -45,7 +45,7 @@ class Evaluator:
 
     def _bad(self, v, J=None) -> bool:
         finite = np.all(np.isfinite(v)) and (J is None or np.all(np.isfinite(J)))
-        return not finite or (self._i_stab is not None and v[self._i_stab] >= self._c_unstable)
+        return bool(not finite or (self._i_stab is not None and v[self._i_stab] >= self._c_unstable))
 
     def _penalised(self, v):
         self.rejected += 1

@@ -229,7 +229,14 @@ class AbstractProblem(eqx.Module):
         return {"problem": type(self).__name__, "tracks": self.track_names,
                 "actuator_model": self.actuator.name, "vary": list(self.space.names),
                 "eta": None if self.eta is None else float(self.eta), "mu": float(self.mu),
-                "budget_J": float(self.budget), "arrays_sha256": _digest(arrays),
+                "budget_J": float(self.budget), "bounds": [list(b) for b in self.space.bounds],
+                "fixed_rho": [float(r) for r in np.asarray(self.space.rho, dtype=float)],
+                "objective": [list(o) for o in getattr(self, "objective", ())],
+                "limits": dict(vars(self.limits)), "vehicle": self.p.to_dict(),
+                "tracks_sha256": [_digest(t) for t in getattr(self, "tracks", ())],
+                "smooth_width": getattr(self, "smooth_width", None), "substeps": getattr(self, "substeps", None),
+                "actuator": {k: float(v) for k, v in self.space.actuator.to_dict().items()},
+                "arrays_sha256": _digest(arrays),
                 "structure_sha256": hashlib.sha256(str(jax.tree_util.tree_structure(static)).encode()).hexdigest()[:16]}
 
 

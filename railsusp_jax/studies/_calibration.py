@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..control import K_O_RHO
+from ..control import K_O_RHO, LQR, Passive
 from ..metrics import eta_at_zero_W
 from ..model import VehicleParams
 from ..track import Track, bundled_track, make_track, synthesis_kwargs_from_provenance, synthesize_track
@@ -169,8 +169,8 @@ def _responses_fn(p, target: StandInTarget, family: dict, rho):
         y = jnp.fft.irfft(0.5 * n * amp0 * jnp.sqrt(shape) * g, n=n)
         y = shape_realisation(y, s, target.rms_mm, envelope, family["fade_in_m"], xp=jnp)
         track = Track(distance=jnp.asarray(s), lateral=y, spacing=family["spacing_m"], name=target.name)
-        a = _study(p, track, None, None, controller="passive", substeps=1)
-        b = _study(p, track, rho, None, controller="lqr", substeps=1)
+        a = _study(p, track, None, None, controller=Passive(), substeps=1)
+        b = _study(p, track, rho, None, controller=LQR(), substeps=1)
         return jnp.stack([a["yca"], eta_at_zero_W(b["A_plus"], b["A_minus"], TABLE2_MU), jnp.max(jnp.abs(y))])
 
     return responses, n
