@@ -291,6 +291,11 @@ class CoDesignProblem(AbstractProblem):
         self.energy_constraint, self.batch_tracks = str(energy_constraint), bool(batch_tracks)
 
     def __check_init__(self):
+        if not isinstance(self.actuator, AbstractActuator):
+            raise ValueError(f"actuator: expected an actuator strategy (IdealActuator, Eq17Actuator, "
+                             f"ElectromechanicalActuator), got {self.actuator!r}")
+        if not isinstance(self.store, Store):
+            raise ValueError(f"store: expected a Store, got {self.store!r}")
         _check_unit("mu", self.store.mu)
         if self.eta is not None:
             _check_unit("eta", self.actuator.eta)
