@@ -107,8 +107,7 @@ class GuardedProblem(AbstractProblem):
 
     def jacobian(self, x):
         """Reverse mode: diffrax's checkpointed adjoint differentiates the loop in reverse only."""
-        v, vjp = jax.vjp(self.vector, jnp.asarray(x))
-        return v, jax.vmap(lambda ct: vjp(ct)[0])(jnp.eye(v.shape[0]))
+        return self.reverse_jacobian(x)
 
     def report(self, x, measures=None) -> dict:
         """Guarded y_ca (mm/s^2), final storage (J) and the largest rise above E_th (J)."""

@@ -184,7 +184,11 @@ class AbstractProblem(eqx.Module):
         if x.shape[0] <= 1 + len(self.constraint_names()):
             v, jvp = jax.linearize(self.vector, x)
             return v, jax.vmap(jvp, out_axes=1)(jnp.eye(x.shape[0]))
-        v, vjp = jax.vjp(self.vector, x)
+        return self.reverse_jacobian(x)
+
+    def reverse_jacobian(self, x):
+        """(vector, d vector / d x) by reverse mode: one pass per output."""
+        v, vjp = jax.vjp(self.vector, jnp.asarray(x))
         return v, jax.vmap(lambda ct: vjp(ct)[0])(jnp.eye(v.shape[0]))
 
     def compiled_vector(self, x):

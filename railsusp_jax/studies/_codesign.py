@@ -15,6 +15,7 @@ import json
 import time
 from pathlib import Path
 
+import equinox as eqx
 import numpy as np
 
 from ..design import LEGACY_KEYS, SLSQP, AbstractSolver, CoDesignProblem, optimize
@@ -81,8 +82,6 @@ def _track_blocks(problem, r, x_paper, validate, m_opt, m_pap, passive_rides):
 
 def eqx_replace_tracks(problem, tracks):
     """The same problem on other tracks."""
-    import equinox as eqx
-
     return eqx.tree_at(lambda q: q.tracks, problem, tuple(tracks))
 
 
