@@ -1,11 +1,11 @@
 """The bundled stand-in tracks: their calibration to the paper's published responses, a figure of
-each track and its PSD against the ERRI B176 spectrum, and the earlier uncalibrated stand-ins."""
+each track and its PSD against the ERRI B176 spectrum."""
 
 import numpy as np
 
 import railsusp_jax as rs
 from railsusp_jax.metrics import track_spatial_psd
-from railsusp_jax.studies import (PAPER_TARGETS, legacy_stand_in, md_table, save_figure, save_json, stand_in_responses,
+from railsusp_jax.studies import (PAPER_TARGETS, md_table, save_figure, save_json, stand_in_responses,
                                   write_csv)
 from railsusp_jax.track import BUNDLED, german, spectral_shape, synthesis_kwargs_from_provenance
 
@@ -29,7 +29,7 @@ def run(out_dir, quick=False, progress=print):
     import matplotlib.pyplot as plt
 
     p = rs.VehicleParams()
-    fit_rows, legacy_rows, data = [], [], {}
+    fit_rows, data = [], {}
     fig, axes = plt.subplots(2, 3, figsize=(17, 8.5))
     fig.subplots_adjust(hspace=0.35, wspace=0.28)
     for k, name in enumerate(BUNDLED):
@@ -38,16 +38,12 @@ def run(out_dir, quick=False, progress=print):
         kw = synthesis_kwargs_from_provenance(t.provenance)
         tg = PAPER_TARGETS[name]
         r = stand_in_responses(t, p)
-        progress(f"{name}: the legacy stand-in")
-        rl = stand_in_responses(legacy_stand_in(name), p)
-        data[name] = {"generator": {k_: v for k_, v in kw.items()}, "responses": r, "legacy_responses": rl,
+        data[name] = {"generator": {k_: v for k_, v in kw.items()}, "responses": r,
                       "target": {"passive_yca": tg.passive_yca, "eta_at_W0": tg.eta_at_W0, "max_mm": tg.max_mm,
                                  "rms_mm": tg.rms_mm, "paper_implied_A_plus": tg.A_plus,
                                  "paper_implied_A_minus": tg.A_minus}}
         fit_rows.append([name, kw["seed"], kw["highpass_m"], kw["tilt"], kw["rms_mm"], r["max_mm"], tg.max_mm,
                          1e3 * r["passive_yca"], 1e3 * tg.passive_yca, 100 * r["eta_at_W0"], 100 * tg.eta_at_W0])
-        legacy_rows.append([name, 1e3 * rl["passive_yca"], 1e3 * r["passive_yca"], 100 * rl["eta_at_W0"],
-                            100 * r["eta_at_W0"], rl["A_plus"] / rl["A_minus"]])
         s = np.asarray(t.distance) / 1e3
         y = np.asarray(t.lateral)
         ax = axes[0, k]
@@ -78,9 +74,7 @@ def run(out_dir, quick=False, progress=print):
     plt.close(fig)
     h_fit = ["track", "seed", "highpass corner (m)", "tilt", "RMS (mm)", "max (mm)", "paper max", "passive y_ca",
              "paper (Table I)", "eta at W=0 (%)", "paper (Table II)"]
-    h_l = ["track", "legacy passive y_ca", "calibrated", "legacy eta at W=0 (%)", "calibrated", "legacy A+/A-"]
     write_csv(out_dir / "calibration.csv", h_fit, fit_rows)
-    write_csv(out_dir / "legacy.csv", h_l, legacy_rows)
     save_json(out_dir / "tracks.json", data)
     md = ("The measured Paddington-Bristol sections are not public. Each bundled stand-in is a seeded Gaussian "
           "realisation of the ERRI B176 German-low alignment spectrum times a Butterworth high-pass (order 2, "
@@ -98,11 +92,7 @@ def run(out_dir, quick=False, progress=print):
             "are smaller than the paper's at equal ratios).\n\nThe maxima of the rough sections stay below Table I's (a stationary Gaussian realisation at this "
             "RMS and spectrum has a crest factor of 3-4; measured maxima come from local defects). Fitting "
             "section 2's rough level to its 13.4 mm maximum fails: with ride and eta matched, the maximum "
-            "reaches 10.7 mm even at 10x over the last 1 km.\n\n"
-            "The earlier, uncalibrated stand-ins (hard 3-70 m band, plain German-low shape, "
-            "`python -m railsusp_jax.studies._standins --legacy DIR`) matched the ride within 3-9 % but not the eta at W = 0 "
-            "or the track ordering:\n\n"
-          + md_table(h_l, legacy_rows) + "\n\n![tracks](tracks/tracks.png)")
+            "reaches 10.7 mm even at 10x over the last 1 km.\n\n![tracks](tracks/tracks.png)")
     return {"markdown": md, "data": data,
             "summary": {"eta_at_W0": {n: data[n]["responses"]["eta_at_W0"] for n in data},
                         "passive_yca": {n: data[n]["responses"]["passive_yca"] for n in data}}}

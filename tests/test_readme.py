@@ -34,13 +34,19 @@ def test_readme_example_runs_as_printed():
     out = buf.getvalue()
     ride = ns["rs"].ride(ns["sim"]).paper_units()
     assert "'yca'" in out and 10.0 < ride["yca"] < 100.0
-    assert isinstance(ns["res"], rs.OptimizeResult) and ns["res"].max_violation <= 1e-6
+    res = ns["res"]
+    assert isinstance(res, rs.DesignSolution) and res.max_violation <= 1e-6
+    assert res.result is rs.RESULTS.successful and res.stats.iterations > 0
+    # jax.jacfwd of the example gives what jax.grad gives (one CARE rule for both modes)
+    g, jf = ns["jax"].grad(ns["yca"])(ns["w"]), ns["jax"].jacfwd(ns["yca"])(ns["w"])
+    for name in ("rho1", "rho2", "rho3", "rho4"):
+        np.testing.assert_allclose(float(getattr(jf, name)), float(getattr(g, name)), rtol=1e-9)
     # the optimum is self-powered here and rides better than the passive vehicle (K_o itself spends
     # energy on these 500 m of the calibrated section1 at eta 35 %, mu 0)
     p, track = ns["p"], ns["track"]
     passive = rs.ride(rs.simulate(rs.passive(p), track)).paper_units()["yca"]
-    assert f"W[{track.name}]" in ns["res"].constraint_names  # max_violation <= 1e-6 above: W <= 0
-    assert ns["res"].objective < 0.6 * passive
+    assert f"W[{track.name}]" in res.constraint_names  # max_violation <= 1e-6 above: W <= 0
+    assert res.objective < 0.6 * passive
 
 
 # relative FD steps: the error falls like h^2 down to the plateau (~1e-4), then the Riccati

@@ -95,20 +95,6 @@ PAPER_TARGETS = {
 FAMILY = {"psd": "german-low", "spacing_m": 0.25, "band_m": (3.0, 1000.0), "highpass_order": 2.0, "fade_in_m": 50.0}
 
 
-#: the earlier stand-ins (before calibration): plain German-low shape in a hard 3-70 m band, the
-#: same lengths, RMS and envelope; kept for comparison (:func:`legacy_stand_in`)
-LEGACY_STAND_INS = {
-    "section1": dict(length_m=2500.0, rms_mm=1.0, seed=7, envelope=None),
-    "section2": dict(length_m=6000.0, rms_mm=1.5, seed=1, envelope=[(0.0, 4500.0, 1.0), (4500.0, 6000.0, 3.0)]),
-    "section3": dict(length_m=1000.0, rms_mm=3.2, seed=6, envelope=None),
-}
-
-
-def legacy_stand_in(name: str) -> Track:
-    """The uncalibrated stand-in that was bundled as ``name`` before the calibration."""
-    return synthesize_track(name=name, psd="german-low", band_m=(3.0, 70.0), spacing_m=0.25, **LEGACY_STAND_INS[name])
-
-
 @dataclasses.dataclass(frozen=True)
 class Calibration:
     """A fitted stand-in: the generator's arguments and the responses of the realisation."""

@@ -16,7 +16,6 @@ top-level ``tracks/``) unless ``--out DIR`` names another::
     python -m railsusp_jax.studies._standins             # calibrate, write section1..3.csv and stress.csv (~2 min)
     python -m railsusp_jax.studies._standins --stress    # only stress.csv (twice section 3's RMS)
     python -m railsusp_jax.studies._standins --check     # regenerate from the recorded arguments, compare bytes
-    python -m railsusp_jax.studies._standins --legacy D  # the earlier, uncalibrated stand-ins into folder D
 
 The module is not re-exported by ``railsusp_jax.studies``: import it by its full path.
 """
@@ -32,7 +31,7 @@ from pathlib import Path
 import jax
 
 from ..track import BUNDLED, EXTRA_BUNDLED, Track, load_track, synthesis_kwargs_from_provenance, synthesize_track, write_track
-from ._calibration import PAPER_TARGETS, Calibration, calibrate_stand_in, legacy_stand_in, stress_track
+from ._calibration import PAPER_TARGETS, Calibration, calibrate_stand_in, stress_track
 
 #: the package that ships the bundled track CSVs (pyproject.toml maps the repository's tracks/ to it)
 TRACKS_PACKAGE = "railsusp_jax._data.tracks"
@@ -117,18 +116,6 @@ def make_bundled_tracks(out_dir=None, progress=None, log=None) -> dict[str, Path
     return written
 
 
-def write_legacy_tracks(out_dir, log=None) -> list[Path]:
-    """The earlier, uncalibrated stand-ins (:func:`legacy_stand_in`) as ``NAME.csv`` in ``out_dir``."""
-    _require_x64()
-    out = _out(out_dir)
-    paths = []
-    for name in BUNDLED:
-        paths.append(write_track(out / f"{name}.csv", legacy_stand_in(name)))
-        if log is not None:
-            log(f"{out / name}.csv (legacy)")
-    return paths
-
-
 def check_bundled_tracks(tracks_dir=None, log=None) -> dict[str, bool]:
     """Regenerate each bundled file (section1..3, stress) in ``tracks_dir`` (default:
     :func:`bundled_tracks_dir`) from the arguments its header records; whether its data bytes are identical."""
@@ -148,15 +135,11 @@ def main(argv=None) -> int:
     """The command line (``python -m railsusp_jax.studies._standins --help``); returns the exit status."""
     ap = argparse.ArgumentParser(prog="python -m railsusp_jax.studies._standins", description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true", help="regenerate each bundled file and compare its data bytes")
-    ap.add_argument("--legacy", metavar="DIR", help="write the earlier uncalibrated stand-ins into DIR")
     ap.add_argument("--stress", action="store_true", help="write only stress.csv")
     ap.add_argument("--out", metavar="DIR", help="the tracks folder to write (or --check); default: the one the "
                                                  f"package reads ({TRACKS_PACKAGE}, a checkout's tracks/)")
     args = ap.parse_args(argv)
     jax.config.update("jax_enable_x64", True)
-    if args.legacy:
-        write_legacy_tracks(args.legacy, log=print)
-        return 0
     if args.stress:
         write_stress_track(args.out, log=print)
         return 0

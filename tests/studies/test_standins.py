@@ -1,11 +1,9 @@
 """The stand-in generator (railsusp_jax.studies._standins, ``python -m railsusp_jax.studies._standins``):
-each bundled track regenerates bit for bit from the generator arguments recorded in its header, and
-the legacy (uncalibrated) generator is still available. The bundled files are read from the installed
+each bundled track regenerates bit for bit from the generator arguments recorded in its header. The bundled files are read from the installed
 package (importlib.resources), so these tests run from any directory."""
 
 import importlib.resources
 
-import numpy as np
 import pytest
 
 from railsusp_jax.studies._standins import TRACKS_PACKAGE, bundled_tracks_dir, data_lines, main, regenerate
@@ -19,16 +17,6 @@ def test_bundled_track_regenerates_bit_for_bit(name, tmp_path):
         assert data_lines(written) == data_lines(f)
     prov = dict(bundled_track(name).provenance)
     assert prov["synthetic"].startswith("yes") and ("calibration" in prov or "stress" in prov)
-
-
-def test_legacy_generator_is_the_plain_band_limited_spectrum():
-    from railsusp_jax.studies._calibration import legacy_stand_in
-
-    t = legacy_stand_in("section1")
-    prov = dict(t.provenance)
-    assert prov["highpass_m"] == "none" and prov["tilt"] == "0.0" and prov["band_m"] == "3.0:70.0"
-    y = np.asarray(t.lateral)
-    assert abs(np.sqrt(np.mean(y**2)) - 1e-3) < 1e-15
 
 
 def test_command_line_writes_the_bundled_stress_track(tmp_path, capsys):

@@ -1,6 +1,6 @@
 """The bundled stand-ins' provenance: the recorded generator arguments round-trip through
 synthesis, and provenance from another generator is refused. (That each bundled file regenerates
-bit for bit, and the legacy generator, are tested with the generator: tests/studies/test_standins.py.)"""
+bit for bit is tested with the generator: tests/studies/test_standins.py.)"""
 
 import numpy as np
 import pytest
