@@ -193,7 +193,8 @@ def restore_feasibility(ev: Evaluator, x, lo, hi, steps: int = 4, tol: float = 1
 
 class AugmentedLagrangian(AbstractSolver):
     """The Powell-Hestenes-Rockafellar augmented Lagrangian in pure JAX (optax L-BFGS inner loop), one
-    compiled outer iteration at a time so every one is checkpointed (see ``_auglag``).
+    compiled outer iteration at a time so every one is checkpointed (see ``_auglag``). An end up to 1e-3
+    outside the feasible set is finished by :func:`restore_feasibility`.
 
     Arguments:
         outer: outer iterations (fixed).
@@ -223,6 +224,13 @@ class AugmentedLagrangian(AbstractSolver):
                        penalty=float(info["penalty"]))
         ev = Evaluator(problem)
         nc = len(problem.constraint_names())
-        return _finish(problem, ev, rec, np.asarray(carry[0]), solver=self.name, converged=True,
-                       message="fixed outer iterations", iterations=self.outer, strict=True,
-                       solver_multipliers=np.asarray(carry[1])[:nc], record_final=False)
+        x, message = np.asarray(carry[0]), "fixed outer iterations"
+        # the multiplier updates leave c of an active constraint alternating about 0 at the level of the
+        # inexact inner solves (~1e-7): a last minimum-norm step onto the active constraints, as for SLSQP's
+        # stalled ends (recorded as the final iterate)
+        xr = restore_feasibility(ev, x, lo, hi)
+        if xr is not None:
+            x, message = xr, message + ", then one feasibility restoration"
+        return _finish(problem, ev, rec, x, solver=self.name, converged=True,
+                       message=message, iterations=self.outer, strict=True,
+                       solver_multipliers=np.asarray(carry[1])[:nc], record_final=xr is not None)
