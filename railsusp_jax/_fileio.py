@@ -1,4 +1,5 @@
-"""Atomic file output: write to a temp file in the target folder, then rename."""
+"""Atomic file output: write to a temp file in the target folder, then rename. The file gets the
+mode ``open()`` would give it (0o666 less the umask), not the temp file's 0600."""
 
 from __future__ import annotations
 
@@ -7,6 +8,21 @@ import os
 import tempfile
 from pathlib import Path
 from typing import Callable
+
+
+def _umask() -> int:
+    """The process's umask, read without changing it where Linux says it (/proc/self/status), else
+    by setting and restoring it."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    old = os.umask(0o077)
+    os.umask(old)
+    return old
 
 
 def atomic_write(path, write: Callable[[str], None], suffix: str = ".tmp") -> Path:
@@ -22,7 +38,7 @@ def atomic_write(path, write: Callable[[str], None], suffix: str = ".tmp") -> Pa
     os.close(fd)
     try:
         write(tmp)
-        os.chmod(tmp, 0o644)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp made it 0600: the mode open() would have given
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -45,11 +45,25 @@ skeleton's field names (and which of them are static) equal the class's dataclas
 instance is then made with ``object.__new__`` and its fields set; no constructor, ``__reduce__``
 or other code named by the file runs.
 
-A file that fails any check (magic line, checksum, header, JSON, name/key, class rule, fields,
-deserialisation, signature) is reported with a ``RuntimeWarning`` naming the file and what failed,
-and rebuilt. The checksum only detects corruption (anyone who can write the file can write a
-matching digest); the guard against planted files is the cache folder's ownership and permission
-check, and the fact that nothing read from the file is executed as Python.
+A file that fails any check (a regular file of at most :data:`MAX_ARTEFACT_BYTES`, magic line,
+checksum, header, JSON, name/key, class rule, fields, deserialisation, signature) is reported with a
+``RuntimeWarning`` naming the file and what failed, and rebuilt. The checksum only detects
+corruption (anyone who can write the file can write a matching digest); the guard against planted
+files is the cache folder's ownership and permission check, and the fact that nothing read from the
+file is executed as Python.
+
+The folder check (:func:`private_folder`): a :class:`ProgramCache` folder and its ``programs``
+folder are checked on first use and at every later load or build (each program signature once
+per process, before any file is read; not at construction: ``ProgramCache(d)`` touches nothing).
+A missing folder is created (missing parents with the usual modes, the folder itself 0700 whatever
+the umask); an existing one is refused with a :class:`CacheFolderError` (a ``ValueError`` naming
+the folder and the fix) when it is not a folder, is not owned by the current user, is writable by
+group or others (sticky or not), or is a symbolic link owned by someone other than the user or
+root. An existing folder is never chmod-ed: a folder the user made is theirs to change. JAX's
+compilation cache (native code) lives in the same folder, so the CLI checks it before enabling
+either. A folder that cannot be created (or stat-ed) or an artefact that cannot be written
+(read-only file system, no space) is reported with a ``RuntimeWarning`` and the program runs
+in-process. Where ``os.geteuid`` does not exist (Windows) only the is-a-folder part applies.
 """
 
 from __future__ import annotations
@@ -58,6 +72,8 @@ import dataclasses
 import functools
 import hashlib
 import json
+import os
+import stat
 import sys
 import warnings
 from pathlib import Path
@@ -78,6 +94,51 @@ BASE_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 MAGIC = b"railsusp_jax program v1"
 _FORMAT = 1
 _PACKAGE = __name__.partition(".")[0]  # "railsusp_jax"
+#: the largest artefact file read (the largest written so far is ~0.1 MB); a larger one is reported and rebuilt
+MAX_ARTEFACT_BYTES = 256 * 2**20
+
+
+class CacheFolderError(ValueError):
+    """A cache folder refused by :func:`private_folder` (the message names it and says the fix)."""
+
+
+def _folder_problem(path: Path) -> tuple[str, str] | None:
+    """(why, fix) where ``path`` (which exists) is no private cache folder, else None."""
+    st = os.stat(path)  # a symbolic link: the folder it names is checked (and the link's owner below)
+    if not stat.S_ISDIR(st.st_mode):
+        return "is not a folder", "move it away, or use another folder"
+    if not hasattr(os, "geteuid"):
+        return None
+    uid = os.geteuid()
+    if st.st_uid != uid:
+        return f"is owned by user id {st.st_uid}, not by you (user id {uid})", "use a folder of your own"
+    if st.st_mode & 0o022:
+        who = " and ".join(w for bit, w in ((0o020, "group"), (0o002, "others")) if st.st_mode & bit)
+        return f"is writable by {who} (mode {stat.S_IMODE(st.st_mode):04o})", f"chmod 700 {path}, or use another folder"
+    link = os.lstat(path)
+    if stat.S_ISLNK(link.st_mode) and link.st_uid not in (uid, 0):
+        return f"is a symbolic link owned by user id {link.st_uid}", "use a folder of your own"
+    return None
+
+
+def private_folder(path, what: str = "cache folder") -> Path:
+    """``path`` as a folder that only the current user can write (the module docstring's folder
+    check): created if missing (missing parents with the usual modes, ``path`` itself 0700), an
+    existing one checked and never changed. Raises :class:`CacheFolderError` for a refused folder,
+    ``OSError`` where it cannot be created."""
+    path = Path(path)
+    if not os.path.lexists(path):
+        try:
+            path.mkdir(parents=True, mode=0o700)
+        except FileExistsError:  # made meanwhile by another process: checked like any existing folder
+            pass
+        else:
+            os.chmod(path, 0o700)  # mkdir's mode is masked by the umask
+    problem = _folder_problem(path)
+    if problem is not None:
+        raise CacheFolderError(f"{what} {path} {problem[0]}; refused, since compiled code is loaded from it "
+                               f"(files planted there would run as you): {problem[1]}")
+    return path
 
 
 class ProgramCache:
@@ -94,6 +155,14 @@ class ProgramCache:
 
     def __repr__(self):
         return f"ProgramCache({None if self.directory is None else str(self.directory)!r})"
+
+    def programs_folder(self) -> Path | None:
+        """``directory / "programs"`` after :func:`private_folder` of both (None without a directory);
+        raises :class:`CacheFolderError` (refused) or ``OSError`` (cannot be created)."""
+        if self.directory is None:
+            return None
+        private_folder(self.directory)
+        return private_folder(self.directory / "programs", "cache folder's programs folder")
 
     def supported_options(self, options: dict) -> dict:
         """The entries of ``options`` that this jax/XLA accepts (each probed once with a tiny
@@ -387,6 +456,11 @@ class Program:
     def _read(self, cache: ProgramCache, path: Path, key: str, leaves):
         """(call, skeleton) of a valid artefact at ``path``; raises _BadArtefact."""
         try:
+            st = os.stat(path)
+            if not stat.S_ISREG(st.st_mode):
+                raise _BadArtefact("not a regular file")
+            if st.st_size > MAX_ARTEFACT_BYTES:
+                raise _BadArtefact(f"too large ({st.st_size} bytes; an artefact has at most {MAX_ARTEFACT_BYTES})")
             data = path.read_bytes()
         except OSError as e:
             raise _BadArtefact(f"unreadable ({e.strerror or e})") from None
@@ -405,9 +479,14 @@ class Program:
         return self._jit(exp.call, cache), skel
 
     def _load_or_build(self, cache: ProgramCache, key, leaves, treedef, static):
-        d = cache.directory
-        path = None if d is None else d / "programs" / f"{self.name}-{key}.jaxexport"
-        if path is not None and path.exists():
+        try:
+            folder = cache.programs_folder()  # refused (CacheFolderError) before anything in it is read
+        except OSError as e:
+            warnings.warn(f"{e.filename or cache.directory}: cache folder cannot be used ({e.strerror or e}); "
+                          f"the program runs in-process", RuntimeWarning, stacklevel=3)
+            folder = None
+        path = None if folder is None else folder / f"{self.name}-{key}.jaxexport"
+        if path is not None and os.path.lexists(path):
             try:
                 return self._read(cache, path, key, leaves)
             except _BadArtefact as e:
@@ -429,7 +508,11 @@ class Program:
         except _NotJSON:  # an output the JSON skeleton cannot describe: stay in-process
             return jitted, box["skel"]
         data = _pack(meta, exp.serialize())
-        atomic_write(path, lambda tmp: Path(tmp).write_bytes(data))
+        try:
+            atomic_write(path, lambda tmp: Path(tmp).write_bytes(data))
+        except OSError as e:  # a read-only or full file system, a folder in the file's place: not cached
+            warnings.warn(f"{path}: not written ({e.strerror or e}); the program runs in-process",
+                          RuntimeWarning, stacklevel=3)
         return self._jit(exp.call, cache), box["skel"]
 
     def _jit(self, fn, cache: ProgramCache | None):

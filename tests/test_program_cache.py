@@ -1,10 +1,12 @@
 """Program artefacts on disk (railsusp_jax._programs): jax.export's own serialisation and a JSON
 skeleton behind a magic line and a checksum, no pickle; classes only by the rule of the module
 docstring (an already imported equinox.Module of railsusp_jax with the same fields); a bad file
-is reported and rebuilt; the cache is an explicit ProgramCache object."""
+is reported and rebuilt; the cache is an explicit ProgramCache object whose folder is refused unless it is
+the user's and nobody else can write it (the guard against planted files)."""
 
 import hashlib
 import json
+import os
 import pickle
 import re
 import sys
@@ -342,3 +344,143 @@ def test_program_cache_holds_its_state():
         assert _programs.DEFAULT_CACHE is c
     finally:
         assert set_default_cache(old) is c
+
+
+# --- (f) the cache folder -----------------------------------------------------------------------
+# The guard against planted files (the checksum only detects corruption): a folder that is not the
+# user's or that group or others can write is refused before anything in it is read.
+
+def _mode(p) -> int:
+    return os.stat(p).st_mode & 0o7777
+
+
+def _use(directory):
+    """A fresh program's call with ``ProgramCache(directory)`` as the default cache."""
+    old = set_default_cache(ProgramCache(directory))
+    try:
+        return Program("rt-folder", _rich)(X)
+    finally:
+        set_default_cache(old)
+
+
+@pytest.mark.parametrize("where,mode", [("folder", 0o777), ("folder", 0o720), ("folder", 0o702), ("folder", 0o1777),
+                                        ("programs", 0o777)], ids=["0777", "0720", "0702", "sticky", "programs-0777"])
+def test_a_folder_writable_by_others_is_refused(tmp_path, where, mode):
+    d = tmp_path / "cache"
+    _use(d)  # a good cache first: the artefact is there
+    (artefact,) = (d / "programs").glob("rt-folder-*.jaxexport")
+    artefact.write_bytes(pickle.dumps(_Payload()))  # what someone who can write there plants
+    bad = d if where == "folder" else d / "programs"
+    os.chmod(bad, mode)
+    n = len(CALLS)
+    for _ in range(2):  # refused on every use, not once
+        with pytest.raises(ValueError, match=re.escape(f"{bad} is writable by") + ".*" + re.escape(f"chmod 700 {bad}")):
+            _use(d)
+    assert RAN == [] and len(CALLS) == n and _mode(bad) == mode  # nothing read, nothing built, no chmod
+    assert ProgramCache(d).directory == d  # constructing it checks nothing
+
+
+def test_a_folder_owned_by_someone_else_is_refused(tmp_path, monkeypatch):
+    d = tmp_path / "cache"
+    d.mkdir(mode=0o700)
+    me = os.geteuid()
+    monkeypatch.setattr(os, "geteuid", lambda: me + 1)
+    with pytest.raises(_programs.CacheFolderError, match=re.escape(f"cache folder {d} is owned by user id {me}")):
+        _use(d)
+    assert not (d / "programs").exists()
+
+
+def test_a_symlink_owned_by_someone_else_is_refused(tmp_path, monkeypatch):
+    real = tmp_path / "real"
+    real.mkdir(mode=0o700)
+    link = tmp_path / "link"
+    link.symlink_to(real)
+    _use(link)  # a link of the user's to a folder of the user's: fine
+    me = os.geteuid()
+    lstat = os.lstat
+
+    def foreign_link(p, *a, **k):  # the link (not the folder it names) belongs to user me + 1
+        st = lstat(p, *a, **k)
+        return os.stat_result((st[0], *st[1:4], me + 1, *st[5:])) if Path(p) == link else st
+    monkeypatch.setattr(os, "lstat", foreign_link)
+    with pytest.raises(ValueError, match=re.escape(f"{link} is a symbolic link owned by user id {me + 1}")):
+        _use(link)
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o000, 0o077])
+def test_missing_folders_are_created_0700(tmp_path, umask):
+    d = tmp_path / "a" / "b" / "cache"
+    old = os.umask(umask)
+    try:
+        _check(_use(d), np.asarray(X))
+    finally:
+        os.umask(old)
+    assert _mode(d) == 0o700 and _mode(d / "programs") == 0o700
+    assert _mode(tmp_path / "a") == 0o777 & ~umask  # parents: the usual mode
+    (artefact,) = (d / "programs").glob("rt-folder-*.jaxexport")
+    assert _mode(artefact) == 0o666 & ~umask
+
+
+def test_a_file_in_the_folders_place_is_refused(tmp_path):
+    (tmp_path / "cache").write_text("x\n")
+    with pytest.raises(ValueError, match=re.escape(f"cache folder {tmp_path / 'cache'} is not a folder")):
+        _use(tmp_path / "cache")
+    (tmp_path / "ok" / "programs").parent.mkdir(mode=0o700)
+    (tmp_path / "ok" / "programs").write_text("x\n")
+    with pytest.raises(ValueError, match=re.escape(f"programs folder {tmp_path / 'ok' / 'programs'} is not a folder")):
+        _use(tmp_path / "ok")
+
+
+def test_a_folder_that_cannot_be_made_warns_and_runs_in_process(tmp_path):
+    (tmp_path / "file").write_text("x\n")
+    n = len(CALLS)
+    with pytest.warns(RuntimeWarning, match="cache folder cannot be used.*runs in-process"):
+        _check(_use(tmp_path / "file" / "cache"), np.asarray(X))
+    assert len(CALLS) == n + 1
+
+
+def test_an_artefact_that_cannot_be_written_warns_and_runs_in_process(cache, monkeypatch):
+    def read_only(path, write, suffix=".tmp"):
+        raise OSError(30, "Read-only file system", str(path))
+    monkeypatch.setattr(_programs, "atomic_write", read_only)
+    with pytest.warns(RuntimeWarning, match="rt-readonly-.*not written \\(Read-only file system\\)"):
+        _check(Program("rt-readonly", _rich)(X), np.asarray(X))
+    assert not list((cache / "programs").glob("rt-readonly-*"))
+
+
+# --- (g) odd files in the artefact's place ------------------------------------------------------
+
+def _plant_odd(path, kind):
+    path.unlink()
+    if kind == "directory":
+        path.mkdir()
+    elif kind == "fifo":
+        os.mkfifo(path)  # reading it would block for ever
+    elif kind == "symlink-to-device":
+        path.symlink_to("/dev/zero")  # reading it would never end
+    elif kind == "dangling-symlink":
+        path.symlink_to(path.parent / "nowhere")
+    elif kind == "huge":
+        with open(path, "wb") as f:
+            f.truncate(_programs.MAX_ARTEFACT_BYTES + 1)  # sparse: no disk space, no read
+
+
+ODD = {"directory": "not a regular file", "fifo": "not a regular file", "symlink-to-device": "not a regular file",
+       "dangling-symlink": "unreadable", "huge": "too large"}
+
+
+@pytest.mark.parametrize("kind", list(ODD))
+def test_an_odd_file_is_reported_never_read_and_the_program_rebuilt(cache, kind):
+    path, n = _exported(f"rt-odd-{kind}")
+    _plant_odd(path, kind)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        _check(Program(f"rt-odd-{kind}", _rich)(X), np.asarray(X))
+    got = [str(w.message) for w in caught if str(path) in str(w.message)]
+    assert got and got[0].startswith(f"{path}: {ODD[kind]}") and got[0].endswith("rebuilt"), got
+    assert len(CALLS) == n + 1
+    if kind == "directory":  # the folder stays: the program runs in-process, and says so
+        assert len(got) == 2 and "not written" in got[1] and path.is_dir()
+    else:  # replaced (a link itself, not what it names) by a good artefact
+        assert len(got) == 1 and path.is_file() and not path.is_symlink()
+        _unpack(path.read_bytes())

@@ -11,6 +11,7 @@ import sys
 from .._errors import NumericalError
 from ..model import ActuatorParams, VehicleParams, load_config
 from ..studies import SYNTHETIC_NOTE
+from ._text import for_terminal
 
 
 def _number(text: str) -> float:
@@ -128,7 +129,9 @@ def actuator(args) -> ActuatorParams | None:
 
 
 def emit(obj: dict, as_json: bool, text: str) -> None:
-    """Print the result; JSON is strict (a NaN or infinity is refused, not printed as a bare token)."""
+    """Print the result; JSON is strict (a NaN or infinity is refused, not printed as a bare token) and
+    ASCII (json.dumps escapes control characters); text has its control characters escaped
+    (:func:`for_terminal`: track names, provenance and file names come from files and the command line)."""
     if as_json:
         try:
             s = json.dumps(obj, indent=2, allow_nan=False)
@@ -136,7 +139,7 @@ def emit(obj: dict, as_json: bool, text: str) -> None:
             raise NumericalError("the result holds non-finite values (NaN or infinity); refusing to print it") from None
         sys.stdout.write(s + "\n")
     else:
-        sys.stdout.write(text)
+        sys.stdout.write(for_terminal(text))
 
 
 def track_meta(track) -> dict:

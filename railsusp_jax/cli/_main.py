@@ -15,6 +15,7 @@ import sys
 
 from .._errors import NumericalError
 from ._cache import enable_compilation_cache
+from ._text import for_terminal
 
 COMMANDS = ("simulate", "modes", "track", "sensitivity", "spectral", "sweep", "optimize", "reproduce")
 
@@ -77,7 +78,7 @@ def _message(exc: BaseException) -> str:
 
 
 def _fail(code: int, text: str) -> int:
-    print(f"railsusp: {text}", file=sys.stderr, flush=True)
+    print(f"railsusp: {for_terminal(text, lines=False)}", file=sys.stderr, flush=True)  # one line, no control codes
     return code
 
 
