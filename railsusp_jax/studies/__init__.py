@@ -6,7 +6,7 @@ optax) on first use."""
 
 import importlib as _importlib
 
-from ._batch import em_result, em_study, lqr_result, lqr_study, passive_result, passive_studies, passive_study, summarise
+from ._batch import bundled_padded, em_result, em_study, lqr_result, lqr_study, passive_result, passive_studies, passive_study, summarise
 from ._calibration import (PAPER_TARGETS, TABLE2_ETAS, TABLE2_MU, TABLE2_W, Calibration, StandInTarget,
                            calibrate_stand_in, paper_eta_at_zero_W, paper_implied_works, stand_in_responses,
                            stress_track)

@@ -92,11 +92,9 @@ def em_study(p, act, track, rho, substeps: int = DEFAULT_SUBSTEPS) -> dict:
     return _STUDY(p, track, jnp.asarray(rho, dtype=jnp.float64), act, controller=LQR(), substeps=substeps)
 
 
-_PADDED: dict = {}
-
-
 def bundled_padded(name: str):
-    """Bundled track zero-padded to the longest bundled track: one compiled program for all three."""
-    if not _PADDED:
-        _PADDED.update(zip(BUNDLED, pad_to_common([bundled_track(n) for n in BUNDLED])))
-    return _PADDED[name]
+    """Bundled track zero-padded to the longest bundled track: one compiled program for all three
+    (the three files are read and padded on every call: no module state)."""
+    if name not in BUNDLED:
+        raise ValueError(f"name: {name!r} is not a bundled track; expected one of {', '.join(BUNDLED)}")
+    return dict(zip(BUNDLED, pad_to_common([bundled_track(n) for n in BUNDLED])))[name]
