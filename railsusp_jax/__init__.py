@@ -2,60 +2,88 @@
 suspensions for railway vehicles (after Wang, Mei, Zhang, Li, "Self-powered Active
 Lateral Secondary Suspension for Railway Vehicles").
 
-Importing the package switches JAX to float64 (``jax_enable_x64``): LQR weights
-of 1e-11 and stiffnesses of 1e7 meet in the same Riccati equation.
+The package runs in float64 (``jax_enable_x64``): LQR weights of 1e-11 and stiffnesses
+of 1e7 meet in the same Riccati equation. Importing it switches JAX over where JAX is
+loaded already, and otherwise sets ``JAX_ENABLE_X64=1`` in the environment, which JAX
+reads when it loads (so child processes inherit it): either way before JAX makes an array.
 
 Layers, each a subpackage that imports only the ones before it:
 model -> control -> track -> simulate -> metrics -> design -> studies -> cli.
-The names below are the public API; the design names (problems, actuators, solvers,
-``optimize`` and its results) load the design layer (scipy.optimize, optax) on first use.
+The names below are the public API. Importing the package imports none of them (nor JAX):
+each loads its subpackage on first use (the design names load the design layer: scipy.optimize,
+optax), so that the ``railsusp`` command can take over Ctrl-C before JAX is imported.
 """
 
 import importlib as _importlib
+import os as _os
+import sys as _sys
+import types as _types
 
-import jax as _jax
+if "jax" in _sys.modules:
+    _sys.modules["jax"].config.update("jax_enable_x64", True)
+else:
+    _os.environ["JAX_ENABLE_X64"] = "1"
 
-_jax.config.update("jax_enable_x64", True)
-
-from ._errors import NumericalError, UnstableSystemError  # noqa: E402
-from .control import (K_FRUGAL_RHO, K_O_RHO, LQR, Guarded, LQRSolution, OutputWeights, Passive,  # noqa: E402
-                      RiccatiError, Switching, SwitchingSettings, close_loop, lqr, lqr_design, switching_system)
-from .metrics import (ActuatorDuty, Deflections, EnergyFlows, RideIndices, actuator_duty, deflections,  # noqa: E402
-                      electrical_energy, energy, eq14_from_works, mechanical_works, ride)
-from .model import (ActuatorParams, LTISystem, VehicleModel, VehicleParams, active_plant, build_model,  # noqa: E402
-                    load_config, passive, state_space)
-from .simulate import Simulation, simulate  # noqa: E402
-from .track import Track, bundled_track, load_track, synthesize_track, write_track  # noqa: E402
+from ._errors import NumericalError, UnstableSystemError  # noqa: E402  (no imports of its own)
 
 _DESIGN = ("CoDesignProblem", "SpectralProblem", "GuardedProblem", "DesignSpace", "Limits", "IdealActuator",
            "Eq17Actuator", "ElectromechanicalActuator", "Store", "SLSQP", "TrustConstr", "AugmentedLagrangian",
            "Continuation", "Pareto", "optimize", "DesignSolution", "DesignMap", "ParetoFront", "RESULTS",
            "OptimizationError")
-_LAZY = {name: "design" for name in _DESIGN}
+#: subpackage -> the names of the public API it defines, in ``__all__`` order
+_FROM = {
+    "model": ("VehicleParams", "ActuatorParams", "load_config", "VehicleModel", "build_model", "state_space",
+              "LTISystem", "active_plant", "passive"),
+    "control": ("OutputWeights", "LQRSolution", "lqr_design", "lqr", "RiccatiError", "close_loop", "K_O_RHO",
+                "K_FRUGAL_RHO", "SwitchingSettings", "switching_system", "Passive", "LQR", "Switching", "Guarded"),
+    "track": ("Track", "bundled_track", "load_track", "synthesize_track", "write_track"),
+    "simulate": ("Simulation", "simulate"),
+    "metrics": ("RideIndices", "ride", "Deflections", "deflections", "EnergyFlows", "energy", "eq14_from_works",
+                "mechanical_works", "electrical_energy", "ActuatorDuty", "actuator_duty"),
+    "design": _DESIGN,
+}
+_LAZY = {name: sub for sub, names in _FROM.items() for name in names}
+_SUBPACKAGES = ("model", "control", "track", "simulate", "metrics", "design", "studies")
 
 
 def __getattr__(name):
     if name in _LAZY:
-        return getattr(_importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        value = getattr(_importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    if name in _SUBPACKAGES:  # `import railsusp_jax; railsusp_jax.track.PSD_NAMES`
+        return _importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module 'railsusp_jax' has no attribute {name!r}")
 
 
+def __dir__():
+    return sorted(set(globals()) | set(__all__))
+
+
+class _Package(_types.ModuleType):
+    """The package's module type: ``railsusp_jax.simulate`` stays the function :func:`simulate` when the
+    subpackage of that name is imported (the import system then sets the attribute to the subpackage)."""
+
+    @property
+    def simulate(self):
+        if "simulate" in self.__dict__:
+            return self.__dict__["simulate"]
+        return _importlib.import_module(".simulate", __name__).simulate
+
+    @simulate.setter
+    def simulate(self, value):
+        if not isinstance(value, _types.ModuleType):  # a user's (monkeypatch's) replacement is kept
+            self.__dict__["simulate"] = value
+
+    @simulate.deleter
+    def simulate(self):
+        self.__dict__.pop("simulate", None)
+
+
+_sys.modules[__name__].__class__ = _Package
+
 __all__ = [
     "NumericalError", "UnstableSystemError",
-    # model
-    "VehicleParams", "ActuatorParams", "load_config", "VehicleModel", "build_model", "state_space", "LTISystem",
-    "active_plant", "passive",
-    # control
-    "OutputWeights", "LQRSolution", "lqr_design", "lqr", "RiccatiError", "close_loop", "K_O_RHO", "K_FRUGAL_RHO",
-    "SwitchingSettings", "switching_system", "Passive", "LQR", "Switching", "Guarded",
-    # track
-    "Track", "bundled_track", "load_track", "synthesize_track", "write_track",
-    # simulate
-    "Simulation", "simulate",
-    # metrics
-    "RideIndices", "ride", "Deflections", "deflections", "EnergyFlows", "energy", "eq14_from_works",
-    "mechanical_works", "electrical_energy", "ActuatorDuty", "actuator_duty",
-    # design (lazy)
-    *_DESIGN,
+    *(name for names in _FROM.values() for name in names),
 ]
 __version__ = "0.3.0"

@@ -1,5 +1,5 @@
-"""``python -m railsusp_jax.cli``: the ``railsusp`` command."""
+"""``python -m railsusp_jax.cli``: the ``railsusp`` command, as the console script runs it."""
 
-from ._main import main
+from ._entry import main
 
 raise SystemExit(main())

@@ -39,7 +39,8 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The ``railsusp`` parser; with a known ``command`` only that subcommand (and its module) is loaded."""
     ap = _Parser(prog="railsusp", description="Design and simulation of self-powered active lateral secondary "
                  "suspensions (railsusp_jax). Exit codes: 0 ok, 2 bad input, 3 numerical failure (unstable loop, "
-                 "failed solve, non-finite result), 130 interrupted, 1 internal error.")
+                 "failed solve, non-finite result), 130 interrupted (Ctrl-C; 143 SIGTERM, 129 SIGHUP), 1 "
+                 "internal error.")
     ap.add_argument("--debug", action="store_true", help="show the Python traceback of an error")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for name in (command,) if command in COMMANDS else COMMANDS:
@@ -83,6 +84,8 @@ def _fail(code: int, text: str) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run a ``railsusp`` command in this process and return its exit status (a KeyboardInterrupt gives
+    130); the console script, which also owns the signals, is :func:`railsusp_jax.cli._entry.main`."""
     argv = sys.argv[1:] if argv is None else list(argv)
     debug = "--debug" in argv
     try:
@@ -118,5 +121,5 @@ def main(argv: list[str] | None = None) -> int:
                                     "the traceback and please report it)")
 
 
-if __name__ == "__main__":
-    raise SystemExit(main())
+if __name__ == "__main__":  # as the console script: railsusp_jax.cli._entry takes over the signals
+    raise SystemExit(importlib.import_module("._entry", __package__).main())
