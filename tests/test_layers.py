@@ -15,7 +15,7 @@ import pytest
 import railsusp_jax
 
 PKG = Path(railsusp_jax.__file__).resolve().parent
-LEVEL = {"_fileio": 0, "_programs": 0, "_errors": 0, "model": 1, "control": 2, "track": 3, "simulate": 4, "metrics": 5, "design": 6,
+LEVEL = {"_fileio": 0, "_programs": 0, "_errors": 0, "_outdir": 0, "model": 1, "control": 2, "track": 3, "simulate": 4, "metrics": 5, "design": 6,
          "": 6.5,  # the package facade (railsusp_jax/__init__.py) re-exports model .. design
          "studies": 7, "cli": 8, "_data": 0, "_data.tracks": 3, "_data.experiments": 7}
 

@@ -36,9 +36,10 @@ def add_parser(sub):
                    help="tracks not used in the optimisation to check the optimum on (default: the other bundled "
                         "tracks; 'none' to skip)")
     o.add_argument("--out", help="folder for optimize.json, checkpoint.json, history.csv, convergence.png")
-    o.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.json")
+    o.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.json (in place)")
     o.add_argument("--quiet", action="store_true", help="no per-iteration progress on stderr")
-    o.add_argument("--force", action="store_true", help="overwrite a finished (or unfinished) run in --out")
+    o.add_argument("--force", action="store_true",
+                   help="replace a finished (or unfinished) run in --out, only once the new run finishes")
     m = o.add_argument_group("design map (best design over an (eta, mu) grid, by continuation on one variable)")
     m.add_argument("--design-map", nargs="+", metavar="AXIS=LO:HI:N", default=None,
                    help="e.g. eta=0.05:0.5:50 mu=0:0.5:50 (ideal actuator: the map is y*(r), r = (1-mu)(1-eta)/(1+eta)); "
@@ -281,6 +282,8 @@ def _design_map(args, p, tracks) -> int:
 
 
 def _ensemble(args, p) -> int:
+    if args.resume:
+        raise ValueError("--ensemble: --resume is not supported (an ensemble design is not checkpointed)")
     if args.actuator != "ideal":
         raise ValueError("--ensemble: the ideal actuator only (eq 14 with --eta, --mu)")
     if args.budget != 0.0:
@@ -296,6 +299,8 @@ def _ensemble(args, p) -> int:
 
 
 def _spectral(args, p) -> int:
+    if args.resume:
+        raise ValueError("--domain spectral: --resume is not supported (a spectral design is not checkpointed)")
     if args.actuator != "ideal":
         raise ValueError("--domain spectral: the ideal actuator only (eq 14 with --eta, --mu)")
     if args.budget != 0.0:
@@ -349,7 +354,10 @@ def run(args) -> int:
         res = run_codesign(problem, solver_of(args), validate=validate, out=args.out, resume=args.resume,
                            force=args.force, callbacks=[progress])
     except KeyboardInterrupt:
-        where = f"; resume with --resume --out {args.out}" if args.out else " (no --out: nothing saved)"
+        if args.out and args.force:  # the forced run was staged: the folder is as it was
+            where = f"; {args.out} is left as it was (--force replaces it only when the run finishes)"
+        else:
+            where = f"; resume with --resume --out {args.out}" if args.out else " (no --out: nothing saved)"
         print(f"railsusp: optimize interrupted{where}", file=sys.stderr)
         return 130
     except (OptimizationError, RuntimeError, FloatingPointError) as exc:

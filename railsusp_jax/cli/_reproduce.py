@@ -10,8 +10,10 @@ def add_parser(sub):
     r.add_argument("--out", default="reproduce_out")
     r.add_argument("--quick", action="store_true", help="reduced grids and shorter optimisations")
     r.add_argument("--only", nargs="*", help="run only these experiments")
+    r.add_argument("--force", action="store_true",
+                   help="replace an earlier reproduction in --out (only once the new one finishes)")
     r.set_defaults(func=run)
 
 
 def run(args) -> int:
-    return _reproduce.main(out=args.out, quick=args.quick, only=args.only)
+    return _reproduce.main(out=args.out, quick=args.quick, only=args.only, force=args.force)

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import jax
 
+from .._outdir import check_folder, output_folder
 from ..control import CONTROLLERS
 from ..studies import _distributed, run_sweep, save_figure, save_json, write_csv
 from ..track import resolve_track
@@ -26,6 +27,8 @@ def add_parser(sub):
     w.add_argument("--num-processes", type=positive_int, default=1)
     w.add_argument("--process-id", type=int, default=0)
     w.add_argument("--out", help="folder for sweep.json, sweep.csv, sweep.png")
+    w.add_argument("--force", action="store_true",
+                   help="replace an earlier sweep in --out (only once the new one finishes)")
     w.set_defaults(func=run)
 
 
@@ -77,11 +80,36 @@ def jax_devices(n):
     return devs[:n]
 
 
+#: the files of a sweep's --out folder (part-*.json: a multi-process sweep's parts)
+SWEEP_FILES = ("sweep.json", "sweep.csv", "sweep.png", "part-*.json")
+
+
 def run(args) -> int:
+    """One sweep; --out is locked for the run and an earlier sweep there refused unless --force. A
+    multi-process sweep: every process checks the folder before connecting, process 0 locks it and
+    clears old parts under --force (its parts are written in place, not staged)."""
+    if args.coordinator and not args.out:
+        raise ValueError("sweep: --coordinator needs --out (a folder every process can write)")
+    lead = not args.coordinator or args.process_id == 0
+    rule = dict(entries=SWEEP_FILES, what="sweep", force=args.force, finished="sweep.json")
+    if args.out and not lead:
+        check_folder(args.out, **rule)
+    with output_folder(args.out if lead else None, stage=not args.coordinator, **rule) as where:
+        if args.coordinator and where is not None:
+            for f in sorted(where.glob("part-*.json")):  # only left here under --force
+                f.unlink()
+        res = _run(args, args.out if where is None else where)
+    if res is not None:  # after the files are in place
+        text = "".join(f"{', '.join(f'{k}={r[k]:.4g}' for k in res['params'])}: y_ca {r['yca']:.2f} mm/s^2"
+                       + (f", W {r['W']:.2f} J" if "W" in r else "") + "\n" for r in res["rows"])
+        emit(res, args.json, text)
+    return 0
+
+
+def _run(args, out) -> dict | None:
+    """The sweep's result, written into ``out`` (None in a multi-process sweep's other processes)."""
     part = None
     if args.coordinator:  # before anything touches the XLA backend
-        if not args.out:
-            raise ValueError("sweep: --coordinator needs --out (a folder every process can write)")
         part = _distributed.initialize(args.coordinator, args.num_processes, args.process_id)
     p = vehicle(args)
     track = resolve_track(args.track)
@@ -92,13 +120,10 @@ def run(args) -> int:
     res["track"] = track_meta(track)
     res["devices"] = len(devices) if devices else 1
     if part is not None:
-        _distributed.write_part(args.out, part[0], res)
+        _distributed.write_part(out, part[0], res)
         if part[0] != 0:
-            return 0
-        res = _distributed.merge_parts(args.out, part[1])
-    if args.out:
-        write_sweep(args.out, res)
-    text = "".join(f"{', '.join(f'{k}={r[k]:.4g}' for k in res['params'])}: y_ca {r['yca']:.2f} mm/s^2"
-                   + (f", W {r['W']:.2f} J" if "W" in r else "") + "\n" for r in res["rows"])
-    emit(res, args.json, text)
-    return 0
+            return None
+        res = _distributed.merge_parts(out, part[1])
+    if out:
+        write_sweep(out, res)
+    return res

@@ -106,51 +106,145 @@ def load_checkpoint(path, signature: dict) -> dict:
     path = Path(path)
     try:
         ck = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise ValueError(f"{path}: cannot read checkpoint ({e})") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
+        raise ValueError(f"{path}: cannot read checkpoint ({type(e).__name__}: {str(e)[:120]})") from None
     if not isinstance(ck, dict) or "history" not in ck or "x" not in ck:
         raise ValueError(f"{path}: not a railsusp checkpoint (missing 'x'/'history'); write to a fresh folder or "
                          "start over")
-    if ck.get("signature") != signature:
-        diff = sorted(k for k in signature if (ck.get("signature") or {}).get(k) != signature[k])
+    theirs = ck.get("signature") if isinstance(ck.get("signature"), dict) else {}
+    if theirs != signature:
+        diff = sorted(k for k in signature if theirs.get(k) != signature[k])
         raise ValueError(f"{path}: checkpoint is of a different problem (differs in {diff}); write to a fresh "
                          "folder or do not resume")
     return ck
 
 
-class Recorder:
-    """History of iterates, a checkpoint after every iteration, the callbacks: one per solve."""
+def _numbers(path, what: str, v, size=None) -> np.ndarray:
+    """``v`` as finite floats (a list of ``size`` of them when ``size`` is given), or a ValueError naming it."""
+    if size is None:
+        items = [v]
+    else:
+        items = v if isinstance(v, list) and len(v) == size else None
+    if items is None or not all(isinstance(t, (int, float)) and not isinstance(t, bool) for t in items):
+        want = "a number" if size is None else f"a list of {size} numbers"
+        raise ValueError(f"{path}: checkpoint {what} must be {want}, got {json.dumps(v)[:80]}")
+    a = np.asarray(items, dtype=float)
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{path}: checkpoint {what} must be finite, got {json.dumps(v)[:80]}")
+    return a
 
-    def __init__(self, problem, solver_name: str, callbacks=(), checkpoint=None, resume: bool = False):
+
+def check_checkpoint(path, ck: dict, problem, bound_slack: float = 1e-9) -> dict:
+    """``ck`` if its x and history fit ``problem`` (right length, finite numbers, x inside the bounds widened
+    by ``bound_slack`` times their width, history entries 0, 1, ... ending at x); a ValueError naming the file."""
+    space = problem.space
+    lo, hi = space.log_bounds()
+    x = _numbers(path, "x", ck["x"], space.size)
+    slack = bound_slack * (hi - lo) + 1e-9 * (1 + np.abs(lo) + np.abs(hi))
+    out = (x < lo - slack) | (x > hi + slack)
+    if np.any(out):
+        i = int(np.flatnonzero(out)[0])
+        raise ValueError(f"{path}: checkpoint x of {space.names[i]} is {np.exp(x[i]):.6g}, outside its bounds "
+                         f"[{np.exp(lo[i]):.6g}, {np.exp(hi[i]):.6g}]")
+    history = ck["history"]
+    if not isinstance(history, list) or not history:
+        raise ValueError(f"{path}: checkpoint history must be a non-empty list of iterations")
+    keys = set(space.describe(x))
+    for k, h in enumerate(history):
+        where = f"history[{k}]"
+        missing = sorted({"iteration", "objective", "max_violation", "x", "design"} - set(h)) if isinstance(h, dict) \
+            else ["all"]
+        if missing:
+            raise ValueError(f"{path}: checkpoint {where} lacks {missing}")
+        if h["iteration"] != k or isinstance(h["iteration"], bool):
+            raise ValueError(f"{path}: checkpoint {where} is iteration {json.dumps(h['iteration'])[:20]}, expected {k}")
+        _numbers(path, f"{where}.objective", h["objective"])
+        if _numbers(path, f"{where}.max_violation", h["max_violation"])[0] < 0:
+            raise ValueError(f"{path}: checkpoint {where}.max_violation must be >= 0")
+        _numbers(path, f"{where}.x", h["x"], space.size)
+        d = h["design"]
+        if not isinstance(d, dict) or set(d) != keys:
+            raise ValueError(f"{path}: checkpoint {where}.design must hold {sorted(keys)}")
+        for name, value in d.items():
+            _numbers(path, f"{where}.design.{name}", value)
+    if history[-1]["x"] != ck["x"]:
+        raise ValueError(f"{path}: checkpoint x is not the last history entry's x")
+    return ck
+
+
+def check_state(path, state, reference) -> tuple:
+    """A solver state read from a checkpoint, as arrays shaped like ``reference`` (finite; a ValueError
+    naming the file otherwise)."""
+    if not isinstance(state, list) or len(state) != len(reference):
+        raise ValueError(f"{path}: checkpoint state must be a list of {len(reference)} arrays (this solver's state), "
+                         f"got {json.dumps(state)[:80]}")
+
+    def numeric(v) -> bool:  # numbers or nested lists of them (numpy would also take "1.5" or True)
+        return all(map(numeric, v)) if isinstance(v, list) else isinstance(v, (int, float)) and not isinstance(v, bool)
+
+    out = []
+    for k, (s, r) in enumerate(zip(state, reference)):
+        try:
+            a = np.asarray(s, dtype=float) if numeric(s) else None
+        except ValueError:  # ragged
+            a = None
+        if a is None or a.shape != np.shape(r) or not np.all(np.isfinite(a)):
+            raise ValueError(f"{path}: checkpoint state[{k}] must be finite numbers of shape {np.shape(r)}, "
+                             f"got {json.dumps(s)[:80]}")
+        out.append(a)
+    return tuple(out)
+
+
+class Recorder:
+    """History of iterates, a checkpoint after every iteration, the callbacks: one per solve.
+
+    The checkpoint says ``"finished": true`` only after :meth:`finish` (the solver's end was accepted)."""
+
+    def __init__(self, problem, solver_name: str, callbacks=(), checkpoint=None, resume: bool = False,
+                 bound_slack: float = 1e-9):
         self.problem, self.callbacks, self.checkpoint = problem, tuple(callbacks), checkpoint
         self.signature = {**problem.signature(), "method": solver_name}
         self.history: list[dict] = []
         self.resumed: dict | None = None
+        self.state = None
         if resume:
             if checkpoint is None or not Path(checkpoint).exists():
                 raise ValueError(f"resume: no checkpoint at {checkpoint}")
-            self.resumed = load_checkpoint(checkpoint, self.signature)
+            self.resumed = check_checkpoint(checkpoint, load_checkpoint(checkpoint, self.signature), problem,
+                                            bound_slack)
             self.history = list(self.resumed["history"])
+            self.state = self.resumed.get("state")
         self.t0 = time.time()
 
     @property
     def seconds(self) -> float:
         return time.time() - self.t0
 
-    def record(self, x, objective, max_violation, final=False, state=None, **extra) -> dict:
+    def resumed_state(self, reference) -> tuple:
+        """The solver state of the resumed checkpoint, checked against ``reference`` (a fresh state)."""
+        return check_state(self.checkpoint, self.resumed.get("state"), reference)
+
+    def record(self, x, objective, max_violation, state=None, **extra) -> dict:
         """Append an iterate (``extra``: solver facts), write the checkpoint (with the solver's ``state``
-        where it can resume from one), call the callbacks."""
+        where it can resume from one: kept for the later iterates), call the callbacks."""
         x = np.asarray(x, dtype=float)
         entry = {"iteration": len(self.history), "objective": float(objective),
                  "max_violation": float(max(0.0, max_violation)), "x": [float(t) for t in x],
                  "design": self.problem.describe(x), "seconds": self.seconds, **extra}
         self.history.append(entry)
-        self.save(final, entry["x"], **({} if state is None else {"state": state}))
+        if state is not None:
+            self.state = state
+        self.save(False)
         for cb in self.callbacks:
             cb(entry)
         return entry
 
-    def save(self, final: bool, x, **state) -> None:
-        if self.checkpoint is not None:
-            save_json(self.checkpoint, {"signature": self.signature, "x": list(x), "history": self.history,
-                                        "finished": final, **state})
+    def finish(self) -> None:
+        """Mark the checkpoint finished (the solver's end was accepted)."""
+        self.save(True)
+
+    def save(self, final: bool) -> None:
+        if self.checkpoint is not None and self.history:
+            save_json(self.checkpoint, {"signature": self.signature, "x": list(self.history[-1]["x"]),
+                                        "history": self.history, "finished": final,
+                                        **({} if self.state is None else {"state": self.state})})

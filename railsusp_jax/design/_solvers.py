@@ -44,8 +44,7 @@ def _finish(problem, ev: Evaluator, rec: Recorder, x, *, solver, converged, mess
     residual below 1e-4, ``successful`` - and ``strict`` refuses a stalled end with a larger one."""
     v, J = ev.checked(x)
     if record_final:
-        rec.record(x, v[0], v[1:].max(), final=True, evaluations=ev.evaluations, jacobians=ev.jacobians,
-                   rejected=False)
+        rec.record(x, v[0], v[1:].max(), evaluations=ev.evaluations, jacobians=ev.jacobians, rejected=False)
     kkt = fitted_multipliers(np.asarray(x), J, v[1:], *problem.space.log_bounds())[1]
     viol = float(max(0.0, v[1:].max()))
     result = RESULTS.successful if converged or kkt < 1e-4 else RESULTS.stalled
@@ -56,6 +55,7 @@ def _finish(problem, ev: Evaluator, rec: Recorder, x, *, solver, converged, mess
     if result is RESULTS.infeasible or (strict and result is RESULTS.stalled):
         raise OptimizationError(f"{solver} did not converge: {message} (objective {out.objective:.6g}, max violation "
                                 f"{viol:.3g}, KKT residual {kkt:.3g}); last design {out.design}")
+    rec.finish()  # only an accepted end marks the checkpoint finished
     return out
 
 
@@ -209,17 +209,21 @@ class AugmentedLagrangian(AbstractSolver):
 
     def run(self, problem, x0=None, callbacks=(), checkpoint=None, resume=False):
         lo, hi = problem.space.log_bounds()
-        rec = Recorder(problem, self.name, callbacks, checkpoint, resume)
+        # its outer iterates meet the bounds only approximately: a resumed x may lie a little outside
+        rec = Recorder(problem, self.name, callbacks, checkpoint, resume, bound_slack=0.1)
         init, step = outer_iteration(problem.evaluate, lo, hi, self.inner, self.penalty)
         x0 = jnp.asarray(problem.space.x0() if x0 is None else x0, dtype=jnp.float64)
-        carry = init(x0) if rec.resumed is None else tuple(jnp.asarray(s) for s in rec.resumed["state"])
+        if rec.resumed is None:
+            carry = init(x0)
+        else:  # checked against the shapes of a fresh state (traced, not computed)
+            carry = tuple(jnp.asarray(s) for s in rec.resumed_state(jax.eval_shape(init, x0)))
         step = jax.jit(step)
         for j in range(len(rec.history), self.outer):
             carry, info = step(carry, jnp.asarray(float(j)))
             info = {k: np.asarray(v) for k, v in info.items()}
             if not np.all(np.isfinite(np.asarray(carry[0]))) or not np.isfinite(info["objective"]):
                 raise OptimizationError(f"augmented Lagrangian: non-finite iterate at outer iteration {j}")
-            rec.record(carry[0], info["objective"], info["max_violation"], final=j + 1 == self.outer,
+            rec.record(carry[0], info["objective"], info["max_violation"],
                        state=[np.asarray(s).tolist() for s in carry], inner_iterations=int(info["inner"]),
                        penalty=float(info["penalty"]))
         ev = Evaluator(problem)

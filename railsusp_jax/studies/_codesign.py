@@ -22,6 +22,7 @@ from ..design import LEGACY_KEYS, SLSQP, AbstractSolver, CoDesignProblem, optimi
 from ..metrics import RIDE_KEYS
 from ..model import passive
 from ..track import BUNDLED
+from .._outdir import writes_folder
 from .._programs import Program
 from ..simulate import simulate
 from ._batch import summarise
@@ -39,17 +40,6 @@ _SUMMARY = Program("codesign_summary", _summary)
 def _per_track(m: dict, idx: slice) -> dict:
     m = {k: np.asarray(v) for k, v in m.items()}  # host slices: no JAX dispatch
     return {k: (v if v.ndim == 0 else v[idx]) for k, v in m.items()}
-
-
-def _refuse_finished(out, resume: bool, force: bool) -> None:
-    if out is None or resume or force:
-        return
-    if (Path(out) / "optimize.json").exists():
-        raise ValueError(f"out: {out} holds a finished optimisation (optimize.json); force=True overwrites it, "
-                         "resume=True continues it")
-    if (Path(out) / "checkpoint.json").exists():
-        raise ValueError(f"out: {out} holds an unfinished optimisation (checkpoint.json); resume=True continues "
-                         "it, force=True starts over")
 
 
 def _track_blocks(problem, r, x_paper, validate, m_opt, m_pap, passive_rides):
@@ -85,16 +75,20 @@ def eqx_replace_tracks(problem, tracks):
     return eqx.tree_at(lambda q: q.tracks, problem, tuple(tracks))
 
 
+#: the files of ``out`` (:mod:`railsusp_jax._outdir`: one run at a time, ``force`` replaces them only on success)
+OPTIMIZE_FILES = ("optimize.json", "checkpoint.json", "history.csv", "convergence.png")
+
+
+@writes_folder(entries=OPTIMIZE_FILES, what="optimisation", finished="optimize.json", unfinished="checkpoint.json")
 def run(problem: CoDesignProblem, solver: AbstractSolver | None = None, *, validate=(), out=None,
         resume: bool = False, force: bool = False, callbacks=()) -> dict:
     """Optimise ``problem``; JSON-ready result (paper units) with the paper's design (K_o, Table VI: the
     space's start) and the passive vehicle per track and on the ``validate`` tracks (robustness).
 
-    ``out`` holding an earlier run is refused unless ``resume`` (continue it) or ``force`` (start over)."""
+    ``out`` holding an earlier run is refused unless ``resume`` (continue it, in place) or ``force`` (start
+    over: the new run replaces the old files only when it succeeds; an interrupted or failing one leaves
+    them as they were); a folder another run is writing is refused."""
     solver = SLSQP(strict=False) if solver is None else solver
-    if resume and out is None:
-        raise ValueError("resume: needs out (the folder holding checkpoint.json)")
-    _refuse_finished(out, resume, force)
     t0 = time.time()
     r = optimize(problem, solver, checkpoint=None if out is None else Path(out) / "checkpoint.json", resume=resume,
                  callbacks=callbacks)

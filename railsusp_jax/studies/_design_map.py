@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._outdir import writes_folder
 from ..design import SLSQP, Continuation, CoDesignProblem, OptimizationError, optimize
 from ..design._continuation import endpoint_vectors, work_ratio_bound
 from ..design._problem import ENERGY_SCALE_J
@@ -58,14 +59,15 @@ def _independent_checks(problem, m, check_points: int, seed: int, say) -> list:
     return checks
 
 
+@writes_folder(entries=("design_map.csv", "design_map.json", "design_map.png"), what="design map",
+               finished="design_map.json")
 def run_design_map(problem: CoDesignProblem, etas, mus, *, out=None, force: bool = False, check_points: int = 0,
                    seed: int = 0, nodes: int = 17, tol: float = 2e-5, progress=None) -> dict:
     """Best design of ``problem`` for every (eta, mu) of the grid ``etas x mus``; JSON-ready.
 
     ``check_points``: that many grid points (seeded) solved again by independent ``optimize`` runs
-    from the paper's design, and compared with the map; ``progress(str)`` per solve."""
-    if out is not None and not force and (Path(out) / "design_map.json").exists():
-        raise ValueError(f"out: {out} holds a design map (design_map.json); force=True overwrites it")
+    from the paper's design, and compared with the map; ``progress(str)`` per solve. ``out`` holding an
+    earlier map is refused unless ``force`` (replaced only when the new map succeeds)."""
     say = progress or (lambda s: None)
     t0 = time.time()
     m = optimize(problem, Continuation(etas, mus, nodes=nodes, tol=tol),

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._outdir import writes_folder
 from ..design import SLSQP, AbstractSolver, CoDesignProblem, IdealActuator, Limits, SpectralProblem, Store, optimize
 from ..design._problem import energy_quantile
 from ..model import VehicleParams
@@ -81,13 +82,12 @@ def _ensemble_outputs(out: Path, res: dict) -> None:
     save_json(out / "ensemble.json", res)
 
 
+@writes_folder(entries=("ensemble.json", "robustness.csv"), what="ensemble design", finished="ensemble.json")
 def run_ensemble(track_class: TrackClass, p: VehicleParams | None = None, *, space="rho",
                  actuator: IdealActuator | None = None, store: Store | None = None, objective="yca",
                  limits: Limits | None = None, constraint: str = "all", validation: int = 64,
                  solver: AbstractSolver | None = None, out=None, force: bool = False, progress=None) -> dict:
     """Ensemble optimum vs single-realisation optimum vs K_o, on ``validation`` fresh realisations."""
-    if out is not None and not force and (Path(out) / "ensemble.json").exists():
-        raise ValueError(f"out: {out} holds an ensemble design (ensemble.json); force=True overwrites it")
     if validation < 1:
         raise ValueError(f"validation: at least 1 realisation, got {validation}")
     energy_quantile(constraint)  # refuse a bad constraint before any work
@@ -141,13 +141,12 @@ def robustness_table(res: dict) -> str:
                       d["mean_yca_mm_s2"], d["ride_cost_over_single_pct"]] for k, d in v.items()])
 
 
+@writes_folder(entries=("spectral_design.json",), what="spectral design", finished="spectral_design.json")
 def run_spectral_design(problem: SpectralProblem, *, check: int = 16, length_m: float = 2500.0,
                         solver: AbstractSolver | None = None, out=None, force: bool = False, progress=None) -> dict:
     """Spectral-mode optimum of ``problem`` (expected ride at E[W] / (E+ + |E-|) <= -energy_margin from the
     PSD, no simulation), checked in the time domain on ``check`` seeded realisations of the same class, and
     used as a warm start of the time-domain optimisation on the first of them (beside a start from K_o)."""
-    if out is not None and not force and (Path(out) / "spectral_design.json").exists():
-        raise ValueError(f"out: {out} holds a spectral design (spectral_design.json); force=True overwrites it")
     say, solver, sp = progress or (lambda s: None), solver or SLSQP(), problem
     t0 = time.time()
     r = optimize(sp, solver)

@@ -6,7 +6,8 @@ any directory). Each experiment module defines ``NAME``, ``TITLE`` and
 ``run(out_dir, quick, progress)`` returning ``{"markdown": str, "data": dict, "summary": dict}``
 (an experiment whose ``run`` also takes ``summaries`` receives the summaries of those run before
 it: the predictions table); it writes its own CSV/JSON/PNG files into ``out_dir``. ``report.md`` collects the markdown
-of all experiments, our numbers beside the paper's. Files are written atomically.
+of all experiments, our numbers beside the paper's. Files are written atomically; a folder holding an
+earlier reproduction is refused unless ``force`` (which replaces it only when the new one finishes).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import sys
 import time
 from pathlib import Path
 
+from .._outdir import output_folder
 from ._report import atomic_write_text, save_json
 
 EXPERIMENTS_PACKAGE = "railsusp_jax._data.experiments"
@@ -37,14 +39,27 @@ def available() -> list[str]:
     return [n for n in REGISTRY if files.joinpath(f"{n}.py").is_file()]
 
 
-def main(out: str = "reproduce_out", quick: bool = False, only: list[str] | None = None) -> int:
-    out_dir = Path(out)
+#: the entries of the output folder (one folder per experiment): one run at a time; ``force`` replaces
+#: an earlier reproduction only when the new one finishes (:mod:`railsusp_jax._outdir`)
+REPRODUCE_FILES = ("report.md", "summary.json", *REGISTRY)
+
+
+def main(out: str = "reproduce_out", quick: bool = False, only: list[str] | None = None, force: bool = False) -> int:
     names = available()
     if only:
         bad = sorted(set(only) - set(names))
         if bad:
             raise ValueError(f"unknown experiment(s) {bad}; available: {names}")
         names = [n for n in names if n in only]
+    t_all = time.time()
+    with output_folder(out, entries=REPRODUCE_FILES, what="reproduction", force=force,
+                       finished="report.md") as out_dir:
+        _run_all(out_dir, names, quick)
+    print(f"report: {Path(out) / 'report.md'} ({time.time() - t_all:.1f} s)", file=sys.stderr)
+    return 0
+
+
+def _run_all(out_dir: Path, names: list[str], quick: bool) -> None:
     sections = [
         "# railsusp_jax reproduction report\n",
         "Paper: Wang, Mei, Zhang, Li, *Self-powered Active Lateral Secondary Suspension for Railway Vehicles*.\n",
@@ -55,7 +70,6 @@ def main(out: str = "reproduce_out", quick: bool = False, only: list[str] | None
         f"Mode: {'quick (reduced grids)' if quick else 'full'}.\n",
     ]
     summary = {}
-    t_all = time.time()
     for k, name in enumerate(names, 1):
         mod = load_experiment(name)
         t0 = time.time()
@@ -72,5 +86,3 @@ def main(out: str = "reproduce_out", quick: bool = False, only: list[str] | None
         summary[name] = {"seconds": dt, **res.get("summary", {})}
     atomic_write_text(out_dir / "report.md", "\n".join(sections))
     save_json(out_dir / "summary.json", summary)
-    print(f"report: {out_dir / 'report.md'} ({time.time() - t_all:.1f} s)", file=sys.stderr)
-    return 0
