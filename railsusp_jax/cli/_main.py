@@ -13,9 +13,12 @@ import os
 import re
 import sys
 
-from .._errors import NumericalError
-from ._cache import enable_compilation_cache
-from ._text import for_terminal
+if __name__ == "__main__":  # python -m railsusp_jax.cli._main: as the console script (signals before JAX)
+    raise SystemExit(importlib.import_module("railsusp_jax.cli._entry").main())
+
+from .._errors import NumericalError  # noqa: E402
+from ._cache import enable_compilation_cache  # noqa: E402
+from ._text import for_terminal  # noqa: E402
 
 COMMANDS = ("simulate", "modes", "track", "sensitivity", "spectral", "sweep", "optimize", "reproduce")
 
@@ -120,6 +123,3 @@ def main(argv: list[str] | None = None) -> int:
         return _fail(EXIT_INTERNAL, f"internal error: {type(exc).__name__}: {_message(exc)} (run with --debug for "
                                     "the traceback and please report it)")
 
-
-if __name__ == "__main__":  # as the console script: railsusp_jax.cli._entry takes over the signals
-    raise SystemExit(importlib.import_module("._entry", __package__).main())

@@ -185,8 +185,9 @@ def _run(tmp_path, point, args, how="script", **env):
     site = tmp_path / "site"
     site.mkdir(exist_ok=True)
     (site / "sitecustomize.py").write_text(SITE)
-    cmd = [sys.executable, str(_console_script(tmp_path))] if how == "script" else [sys.executable, "-m",
-                                                                                     "railsusp_jax.cli"]
+    cmd = {"script": [sys.executable, str(_console_script(tmp_path))],
+           "module": [sys.executable, "-m", "railsusp_jax.cli"],
+           "main-module": [sys.executable, "-m", "railsusp_jax.cli._main"]}[how]
     path = os.pathsep.join(p for p in (str(site), os.environ.get("PYTHONPATH", "")) if p)
     env = {**os.environ, "PYTHONPATH": path, "RAILSUSP_TEST_SIGNAL_AT": point, "RAILSUSP_CACHE_DIR": "off",
            "JAX_PLATFORMS": "cpu", **env}
@@ -201,7 +202,7 @@ def _assert_one_line(r, code=130, by=""):
         r.stderr[-3000:])
 
 
-@pytest.mark.parametrize("how", ["script", "module"])
+@pytest.mark.parametrize("how", ["script", "module", "main-module"])
 def test_sigint_while_jax_is_imported(tmp_path, how):
     """Before the command's code runs: the console script imports the package, which must not import JAX
     before the entry point has taken the signals (at 32e2feb: an ImportError/KeyboardInterrupt traceback)."""
