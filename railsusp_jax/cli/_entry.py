@@ -147,9 +147,14 @@ def _hold_signals_in_jax_cache_writes(uninterrupted) -> None:
 def _finish(rc: int) -> None:
     """End the process with ``rc`` once stdout and stderr are flushed (a reader that closed the pipe,
     ``| head``, is not an error)."""
-    if "jax" in sys.modules:
+    jax = sys.modules.get("jax")
+    if jax is not None:  # what JAX's own atexit does that matters (each a no-op where nothing was started)
         try:
-            sys.modules["jax"].effects_barrier()  # ordered callbacks still running
+            jax.effects_barrier()  # ordered callbacks finish
+        except Exception:  # noqa: BLE001
+            pass
+        try:
+            jax.distributed.shutdown()  # a multi-process run (sweep --coordinator) leaves in order
         except Exception:  # noqa: BLE001
             pass
     _flush()
