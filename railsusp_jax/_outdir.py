@@ -54,6 +54,12 @@ def earlier_entries(out, entries) -> list[str]:
                   and any(fnmatch.fnmatchcase(n, e) for e in entries))
 
 
+def _folder(out) -> Path:
+    if not str(out).strip():
+        raise ValueError("out: an empty name; give a folder")
+    return Path(out)
+
+
 def _check_target(out: Path, *, what: str, force: bool, resume: bool, unfinished) -> None:
     """What can be refused before the folder is touched."""
     if resume and force:
@@ -71,7 +77,7 @@ def check_folder(out, *, entries, what: str, force: bool = False, resume: bool =
                  unfinished=None) -> list[str]:
     """The earlier run's entries in ``out`` (to be replaced), or a ValueError: ``out`` holding an earlier
     run is refused unless ``force`` or (where the run has a checkpoint, ``unfinished``) ``resume``."""
-    out = Path(out)
+    out = _folder(out)
     _check_target(out, what=what, force=force, resume=resume, unfinished=unfinished)
     present = earlier_entries(out, entries)
     if resume and unfinished not in present:
@@ -180,7 +186,7 @@ def output_folder(out, *, entries, what: str, force: bool = False, resume: bool 
             raise ValueError("resume: needs out (the folder holding checkpoint.json)")
         yield None
         return
-    out = Path(out)
+    out = _folder(out)
     _check_target(out, what=what, force=force, resume=resume, unfinished=unfinished)
     with folder_lock(out):
         recover(out)  # first: what a killed run left decides what the folder holds

@@ -8,6 +8,7 @@ import json
 import math
 import os
 import stat
+import subprocess
 import sys
 
 import pytest
@@ -191,6 +192,13 @@ def test_out_that_is_not_a_folder(capsys, tmp_path, track200, make, needle):
     assert rc == 2 and needle in line and str(out) in line
 
 
+@pytest.mark.parametrize("name", ["", "  "])
+def test_an_empty_out_is_refused(capsys, tmp_path, track200, monkeypatch, name):
+    monkeypatch.chdir(tmp_path)
+    rc, _, err = run(capsys, *sweep_args(track200, name))
+    assert rc == 2 and "--out: an empty name" in one_line(err) and os.listdir(tmp_path) == []
+
+
 def test_out_inside_a_read_only_folder(capsys, tmp_path, track200):
     ro = tmp_path / "ro"
     ro.mkdir()
@@ -254,3 +262,54 @@ def test_resume_of_a_run_without_checkpoints_is_refused(capsys, tmp_path, mode):
     rc, _, err = run(capsys, "optimize", *mode, "--out", tmp_path / "o", "--resume")
     line = one_line(err)
     assert rc == 2 and "--resume" in line and "not supported" in line
+
+
+#: sitecustomize of the next test: SIGINT to the process itself once iteration 1 is checkpointed
+SIGINT_AT_ITERATION_1 = r'''
+import importlib.abc, importlib.util, os, signal, sys
+
+
+class Hook(importlib.abc.MetaPathFinder):
+    def find_spec(self, fullname, path=None, target=None):
+        if fullname != "railsusp_jax.design._evaluator":
+            return None
+        sys.meta_path.remove(self)
+        spec = importlib.util.find_spec(fullname)
+        run = spec.loader.exec_module
+
+        def exec_module(module):
+            run(module)
+            record = module.Recorder.record
+
+            def recorded(self, *a, **k):
+                e = record(self, *a, **k)
+                if e["iteration"] == 1 and self.checkpoint is not None:
+                    os.kill(os.getpid(), signal.SIGINT)
+                return e
+            module.Recorder.record = recorded
+
+        spec.loader.exec_module = exec_module
+        return spec
+
+
+sys.meta_path.insert(0, Hook())
+'''
+
+
+def test_ctrl_c_in_a_forced_optimize_leaves_the_old_run(capsys, tmp_path, old_opt, track200):
+    """A real SIGINT to ``railsusp optimize --force`` (the console script's handler ends the process at once):
+    the old files stay byte for byte; the next run into the folder removes the killed run's staging folder."""
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "sitecustomize.py").write_text(SIGINT_AT_ITERATION_1)
+    before = snapshot(old_opt)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (str(site), os.environ.get("PYTHONPATH")) if p)}
+    r = subprocess.run([sys.executable, "-m", "railsusp_jax.cli", *map(str, optimize_args(track200, old_opt,
+                                                                                          "--force"))],
+                       env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 130, r.stderr[-2000:]
+    after = snapshot(old_opt)
+    assert {k: v for k, v in after.items() if not k.startswith(".railsusp-new-")} == before
+    rc, _, err = run(capsys, *optimize_args(track200, old_opt))
+    assert rc == 2 and "finished optimisation" in one_line(err)
+    assert snapshot(old_opt) == before and sorted(n for n in os.listdir(old_opt) if n.startswith(".")) == [LOCK]
