@@ -143,9 +143,14 @@ def emit(obj: dict, as_json: bool, text: str) -> None:
 
 
 def track_meta(track) -> dict:
+    """Name, size, RMS, where the track came from (``file``: a path, ``bundled:NAME`` or None for one made
+    in memory) and, for a synthetic track, the note that fits: the bundled stand-ins' or another's."""
     info = track.info()
     meta = {"name": info["name"], "length_km": info["length_km"], "rms_mm": info["rms_mm"],
-            "max_mm": info["max_mm"], "spacing_m": info["spacing_m"], "synthetic": track.synthetic}
+            "max_mm": info["max_mm"], "spacing_m": info["spacing_m"], "synthetic": track.synthetic,
+            "file": track.source, "bundled": track.bundled}
     if track.synthetic:
-        meta["note"] = SYNTHETIC_NOTE
+        meta["note"] = SYNTHETIC_NOTE if track.bundled else (
+            "a synthetic track" + (f" read from {track.source}" if track.source else "")
+            + ", not one of the bundled stand-ins; compare ratios and trends, not absolute values")
     return meta

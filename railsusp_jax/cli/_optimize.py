@@ -141,7 +141,8 @@ def parse_axis(spec: str) -> tuple[str, np.ndarray]:
 
 
 def parse_ensemble(spec: str) -> TrackClass:
-    """'german-low:realisations=16:length=2500[:rms=1:band=3:80]' -> TrackClass."""
+    """'german-low:realisations=16:length=2500[:rms=1:band=3:80]' -> TrackClass (checked by its rules: the
+    plausibility rules of track data, a length beyond the fade-in)."""
     tokens = [t.strip() for t in spec.split(":")]
     psd, items = tokens[0], []
     for t in tokens[1:]:
@@ -161,11 +162,11 @@ def parse_ensemble(spec: str) -> TrackClass:
                     raise ValueError
             elif key == "length":
                 kw["length_m"] = float(val)
-                if not 10.0 <= kw["length_m"] <= 1e6:
+                if not 0 < kw["length_m"] <= 1e6:
                     raise ValueError
             elif key == "rms":
                 kw["rms_mm"] = float(val)
-                if not 0 < kw["rms_mm"] <= 100:
+                if not 0 < kw["rms_mm"] < np.inf:
                     raise ValueError
             elif key == "band":
                 lo, hi = (float(v) for v in val.split(":"))
@@ -177,11 +178,14 @@ def parse_ensemble(spec: str) -> TrackClass:
         except ValueError as e:
             if str(e).startswith("--ensemble"):
                 raise
-            raise ValueError(f"--ensemble: {it!r}: expected realisations=2..1024, length=10..1e6 (m), "
-                             "rms=(0, 100] (mm), band=LMIN:LMAX with 0.5 <= LMIN < LMAX (m)") from None
+            raise ValueError(f"--ensemble: {it!r}: expected realisations=2..1024, length=(0, 1e6] (m), "
+                             "rms=(0, 50] (mm), band=LMIN:LMAX with 0.5 <= LMIN < LMAX <= 1e4 (m)") from None
     if "realisations" not in kw or "length_m" not in kw:
         raise ValueError("--ensemble: give PSD:realisations=N:length=L (optionally :rms=MM:band=LMIN:LMAX)")
-    return TrackClass(psd, **kw)
+    try:
+        return TrackClass(psd, **kw)
+    except ValueError as e:
+        raise ValueError(f"--ensemble: {spec!r}: {e}") from None
 
 
 def summary_text(res: dict) -> str:

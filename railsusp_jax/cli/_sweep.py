@@ -12,6 +12,7 @@ from ..control import CONTROLLERS
 from ..studies import _distributed, run_sweep, save_figure, save_json, write_csv
 from ..track import resolve_track
 from ._common import (emit, energy_parent, json_parent, positive_int, track_meta, vehicle, vehicle_parent)
+from ._track import add_max_memory, max_memory_of, memory_in_options
 
 
 def add_parser(sub):
@@ -27,6 +28,7 @@ def add_parser(sub):
     w.add_argument("--num-processes", type=positive_int, default=1)
     w.add_argument("--process-id", type=int, default=0)
     w.add_argument("--out", help="folder for sweep.json, sweep.csv, sweep.png")
+    add_max_memory(w)
     w.add_argument("--force", action="store_true",
                    help="replace an earlier sweep in --out (only once the new one finishes)")
     w.set_defaults(func=run)
@@ -114,9 +116,10 @@ def _run(args, out) -> dict | None:
     p = vehicle(args)
     track = resolve_track(args.track)
     devices = jax_devices(args.devices)
-    res = run_sweep(args.spec, track, p, controller=CONTROLLERS[args.controller](),
-                    electromechanical=args.actuator == "electromechanical", eta=args.eta,
-                    mu=args.mu, chunk=args.chunk, devices=devices, process_slice=part)
+    with memory_in_options():
+        res = run_sweep(args.spec, track, p, controller=CONTROLLERS[args.controller](),
+                        electromechanical=args.actuator == "electromechanical", eta=args.eta, mu=args.mu,
+                        chunk=args.chunk, devices=devices, process_slice=part, max_memory=max_memory_of(args))
     res["track"] = track_meta(track)
     res["devices"] = len(devices) if devices else 1
     if part is not None:

@@ -22,8 +22,10 @@ import numpy as np
 from .._outdir import writes_folder
 from ..design import SLSQP, AbstractSolver, CoDesignProblem, IdealActuator, Limits, SpectralProblem, Store, optimize
 from ..design._problem import energy_quantile
-from ..model import VehicleParams
+from ..model import VehicleParams, wheelset_offsets
 from ..track import synthesize_track
+from ..track._resources import require_memory
+from ..track._synthesis import FADE_IN_M, SYNTH_BYTES_PER_SAMPLE, check_synthesis
 from ._report import md_table, save_json, write_csv
 
 VALIDATION_SEED0 = 10_000
@@ -41,6 +43,25 @@ class TrackClass:
     band_m: tuple = (3.0, 80.0)
     spacing_m: float = 0.25
 
+    def __post_init__(self):
+        """The synthesis arguments (the plausibility rules of track data among them), an integer count of
+        realisations and a length beyond the fade-in, checked before anything is synthesised."""
+        try:
+            check_synthesis(self.psd, self.length_m, self.spacing_m, self.rms_mm, self.band_m)
+            n = self.realisations
+            if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+                raise ValueError(f"realisations: an integer >= 1, got {n!r}")
+            if not self.length_m > FADE_IN_M:
+                raise ValueError(f"length_m: {self.length_m:g} m is not longer than the {FADE_IN_M:g} m fade-in of "
+                                 "every realisation (the whole track would lie inside its raised-cosine ramp)")
+        except ValueError as e:
+            raise ValueError(f"track class: {e}") from None
+
+    @property
+    def samples(self) -> int:
+        """Samples of each realisation."""
+        return int(round(self.length_m / self.spacing_m)) + 1
+
     def track(self, seed: int, name: str | None = None):
         return synthesize_track(self.psd, self.length_m, self.spacing_m, self.rms_mm, tuple(self.band_m), seed=seed,
                                 name=name or f"{self.psd}-{seed}")
@@ -55,6 +76,45 @@ class TrackClass:
         return {"psd": self.psd, "realisations": self.realisations, "length_m": self.length_m, "rms_mm": self.rms_mm,
                 "band_m": list(self.band_m), "spacing_m": self.spacing_m,
                 "training_seeds": [0, self.realisations - 1], "validation_seed0": VALIDATION_SEED0}
+
+
+def min_length_m(p: VehicleParams) -> float:
+    """The shortest realisation a design over a track class may use: the fade-in plus the vehicle (wheelset
+    1 to wheelset 4), so that the whole vehicle runs on full-level track before the end."""
+    return FADE_IN_M + float(np.max(np.asarray(wheelset_offsets(p))))
+
+
+def _require_fits(track_class: TrackClass, p: VehicleParams, where: str) -> None:
+    need = min_length_m(p)
+    if not track_class.length_m > need:
+        span = need - FADE_IN_M
+        raise ValueError(f"{where}: realisations of {track_class.length_m:g} m are too short: need more than "
+                         f"{need:g} m (the {FADE_IN_M:g} m fade-in plus the {span:g} m from wheelset 1 to wheelset 4, "
+                         "so that the whole vehicle runs on full-level track)")
+
+
+#: bytes per track sample kept for every realisation (its distance and lateral arrays, float64)
+TRACK_BYTES_PER_SAMPLE = 16
+#: peak bytes per realisation-sample of the batched ensemble problem's Jacobian (forward mode over
+#: the design variables of one vmapped simulation): XLA's memory analysis of the compiled program gives
+#: 1570-1780 (2 and 4 realisations of 200-400 m; tests/studies/test_estimates.py)
+ENSEMBLE_JACOBIAN_BYTES_PER_SAMPLE = 2048
+#: the same for the measures of the batched validation problem (no derivatives): 430-460 measured
+ENSEMBLE_MEASURES_BYTES_PER_SAMPLE = 512
+
+
+def ensemble_memory(track_class: TrackClass, validation: int) -> float:
+    """Estimated peak bytes of :func:`run_ensemble`: every realisation's arrays, one synthesis, and the
+    larger of the batched Jacobian (training) and the batched measures (validation)."""
+    n, N, V = track_class.samples, track_class.realisations, validation
+    work = max(N * ENSEMBLE_JACOBIAN_BYTES_PER_SAMPLE, V * ENSEMBLE_MEASURES_BYTES_PER_SAMPLE)
+    return float(n) * ((N + V) * TRACK_BYTES_PER_SAMPLE + SYNTH_BYTES_PER_SAMPLE + work)
+
+
+def _require_memory(track_class: TrackClass, validation: int, max_memory, where: str) -> None:
+    require_memory(ensemble_memory(track_class, validation),
+                   f"{where}: {track_class.realisations} + {validation} realisations of {track_class.samples:.3g} "
+                   f"samples ({track_class.length_m:g} m)", max_memory)
 
 
 #: W (J) at or below which a run counts as self-powered: the solver's feasibility tolerance (1e-6 of the
@@ -86,11 +146,18 @@ def _ensemble_outputs(out: Path, res: dict) -> None:
 def run_ensemble(track_class: TrackClass, p: VehicleParams | None = None, *, space="rho",
                  actuator: IdealActuator | None = None, store: Store | None = None, objective="yca",
                  limits: Limits | None = None, constraint: str = "all", validation: int = 64,
-                 solver: AbstractSolver | None = None, out=None, force: bool = False, progress=None) -> dict:
-    """Ensemble optimum vs single-realisation optimum vs K_o, on ``validation`` fresh realisations."""
+                 solver: AbstractSolver | None = None, out=None, force: bool = False, progress=None,
+                 max_memory: float | None = None) -> dict:
+    """Ensemble optimum vs single-realisation optimum vs K_o, on ``validation`` fresh realisations.
+
+    Refused before anything is synthesised: realisations too short for the vehicle (:func:`min_length_m`)
+    and a job whose estimated memory (:func:`ensemble_memory`) exceeds the limit (``max_memory`` bytes,
+    else ``$RAILSUSP_MAX_MEMORY`` GB, else the machine's available memory)."""
     if validation < 1:
         raise ValueError(f"validation: at least 1 realisation, got {validation}")
     energy_quantile(constraint)  # refuse a bad constraint before any work
+    _require_fits(track_class, VehicleParams() if p is None else p, "track_class")
+    _require_memory(track_class, validation, max_memory, "track_class")
     say, solver = progress or (lambda s: None), solver or SLSQP()
     t0 = time.time()
     say(f"ensemble: {track_class.realisations} + {validation} realisations of {track_class.psd}, "
@@ -143,10 +210,15 @@ def robustness_table(res: dict) -> str:
 
 @writes_folder(entries=("spectral_design.json",), what="spectral design", finished="spectral_design.json")
 def run_spectral_design(problem: SpectralProblem, *, check: int = 16, length_m: float = 2500.0,
-                        solver: AbstractSolver | None = None, out=None, force: bool = False, progress=None) -> dict:
+                        solver: AbstractSolver | None = None, out=None, force: bool = False, progress=None,
+                        max_memory: float | None = None) -> dict:
     """Spectral-mode optimum of ``problem`` (expected ride at E[W] / (E+ + |E-|) <= -energy_margin from the
     PSD, no simulation), checked in the time domain on ``check`` seeded realisations of the same class, and
-    used as a warm start of the time-domain optimisation on the first of them (beside a start from K_o)."""
+    used as a warm start of the time-domain optimisation on the first of them (beside a start from K_o).
+    The check realisations are refused up front as :func:`run_ensemble` refuses its track class."""
+    check_class = TrackClass(problem.psd, check, float(length_m), float(problem.rms_mm), tuple(problem.band_m))
+    _require_fits(check_class, problem.p, "length_m (of the check realisations)")
+    _require_memory(check_class, 0, max_memory, "the time-domain check")
     say, solver, sp = progress or (lambda s: None), solver or SLSQP(), problem
     t0 = time.time()
     r = optimize(sp, solver)
@@ -154,7 +226,7 @@ def run_spectral_design(problem: SpectralProblem, *, check: int = 16, length_m: 
     pred = sp.report(r.x)
     say(f"spectral optimum {r.objective:.4f} ({r.stats.iterations} iterations, {t_spec:.2f} s incl. compilation); "
         f"time-domain check on {check} realisations")
-    tracks = TrackClass(sp.psd, check, float(length_m), float(sp.rms_mm), tuple(sp.band_m)).training()
+    tracks = check_class.training()
     base = dict(p=sp.p, space=sp.space, actuator=sp.actuator, store=sp.store, objective=sp.objective)
     td = CoDesignProblem(tuple(tracks), batch_tracks=True, **base)
     x_paper = sp.space.x0()

@@ -28,6 +28,7 @@ from ..control import K_O_RHO, LQR, AbstractController, build_system
 from ..metrics import RIDE_KEYS, eq14_from_works, electrical_from_works
 from ..model import ACTUATOR_INFO, PARAM_INFO, ActuatorParams, VehicleParams
 from ..simulate import simulate
+from ..track._resources import require_memory
 from ._batch import summarise
 from ._cases import require_covers_vehicle
 
@@ -35,8 +36,8 @@ ENERGY_PARAMS = ("eta", "mu")
 RHO = ("rho1", "rho2", "rho3", "rho4")
 
 
-def parse_spec(spec: str) -> tuple[str, np.ndarray]:
-    """'rho4=1e-11:1e-10:5[:log]' -> ('rho4', values)."""
+def spec_fields(spec: str) -> tuple[str, float, float, int, bool]:
+    """'rho4=1e-11:1e-10:5[:log]' -> ('rho4', start, stop, count, log), checked; allocates nothing."""
     try:
         name, rng = spec.split("=", 1)
         parts = rng.split(":")
@@ -52,8 +53,40 @@ def parse_spec(spec: str) -> tuple[str, np.ndarray]:
         raise ValueError(f"sweep spec {spec!r}: START and STOP must be finite")
     if log and (start <= 0 or stop <= 0):
         raise ValueError(f"sweep spec {spec!r}: a log sweep needs positive bounds")
+    return name.strip(), start, stop, count, log
+
+
+def parse_spec(spec: str) -> tuple[str, np.ndarray]:
+    """'rho4=1e-11:1e-10:5[:log]' -> ('rho4', values)."""
+    name, start, stop, count, log = spec_fields(spec)
     vals = np.geomspace(start, stop, count) if log else np.linspace(start, stop, count)
-    return name.strip(), vals
+    return name, vals
+
+
+#: peak bytes per design and simulated sample of one batched sweep program (the vmapped simulation's
+#: states and outputs and its summaries, forward only), with the ideal actuator or passive (XLA's memory
+#: analysis of the compiled program: 92 LQR, 62 passive) and with the electromechanical one (520 per substep
+#: sample); tests/studies/test_estimates.py
+SWEEP_BYTES_PER_SAMPLE = 128
+SWEEP_EM_BYTES_PER_SAMPLE = 640
+#: bytes per result row (a dict of about 20 floats, and its JSON text: 4.1-4.4 kB measured) and per simulated
+#: design (its grid point, its results)
+SWEEP_ROW_BYTES = 4608
+SWEEP_DESIGN_BYTES = 512
+
+
+def sweep_memory(specs: list[str], samples: int, chunk: int, electromechanical: bool = False) -> float:
+    """Estimated peak bytes of :func:`run_sweep`: one chunk of ``chunk`` designs simulated over ``samples``
+    samples (substeps counted), the grid's points and results, and its rows (simulated designs times eta
+    and mu values). Allocates nothing."""
+    counts = {}
+    for s in specs:
+        name, *_, count, _log = spec_fields(s)
+        counts[name] = count
+    designs = math.prod(c for n, c in counts.items() if n not in ENERGY_PARAMS)
+    rows = designs * math.prod(c for n, c in counts.items() if n in ENERGY_PARAMS)
+    per_sample = SWEEP_EM_BYTES_PER_SAMPLE if electromechanical else SWEEP_BYTES_PER_SAMPLE
+    return float(chunk) * samples * per_sample + designs * SWEEP_DESIGN_BYTES + rows * SWEEP_ROW_BYTES
 
 
 #: host-side rules of the swept quantities that are not fields of VehicleParams / ActuatorParams
@@ -187,13 +220,21 @@ def _refuse_meaningless(res: dict, idx, names, points, controller) -> None:
 
 def run_sweep(specs: list[str], track, p: VehicleParams | None = None, controller: AbstractController | None = None,
               electromechanical: bool = False, eta: float = 0.35, mu: float = 0.0, chunk: int = 16,
-              devices=None, substeps: int | None = None, process_slice: tuple[int, int] | None = None) -> dict:
+              devices=None, substeps: int | None = None, process_slice: tuple[int, int] | None = None,
+              max_memory: float | None = None) -> dict:
     """Run a gridded sweep; returns {"params", "rows", "columns"} (ride in mm/s^2 / mrad/s^2, energy J).
 
     ``process_slice = (index, count)`` evaluates only every count-th simulated design starting
-    at index (for multi-process runs, see :mod:`railsusp_jax.distributed`)."""
+    at index (for multi-process runs, see :mod:`railsusp_jax.distributed`). A sweep whose estimated
+    memory (:func:`sweep_memory`) exceeds the limit (``max_memory`` bytes, else ``$RAILSUSP_MAX_MEMORY``
+    GB, else the machine's available memory) is refused before its grid is built."""
     p, controller = VehicleParams() if p is None else p, LQR() if controller is None else controller
     electromechanical = electromechanical and controller.has_gain
+    sub = (4 if electromechanical else 1) if substeps is None else substeps
+    samples = (len(track.distance) - 1) * sub + 1
+    per_call = len(devices) if devices is not None and len(devices) > 1 else chunk
+    require_memory(sweep_memory(specs, samples, per_call, electromechanical), f"sweep: batches of {per_call} "
+                   f"designs over {samples:.3g} samples", max_memory)
     parsed = [parse_spec(s) for s in specs]
     names = [n for n, _ in parsed]
     _check_names(names, electromechanical)
@@ -211,7 +252,6 @@ def run_sweep(specs: list[str], track, p: VehicleParams | None = None, controlle
     idx = np.arange(len(sim_points))
     if process_slice is not None:
         idx = idx[process_slice[0]::process_slice[1]]
-    sub = (4 if electromechanical else 1) if substeps is None else substeps
     runner, sharding = batched_runner(p, track, controller, electromechanical, sim_names, sub, devices)
     pts = sim_points[idx] if sim_points.shape[1] else np.zeros((len(idx), 0))
     res = run_batch(pts if len(pts) else np.zeros((1, 0)), runner, sharding, chunk) if len(idx) else {}

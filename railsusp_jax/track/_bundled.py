@@ -6,21 +6,27 @@ repository's top-level ``tracks/`` folder, which the wheel ships as the package
 ``railsusp_jax._data.tracks`` (read with importlib.resources, so an installed
 wheel works from any directory). ``$RAILSUSP_TRACK_DIR`` adds a folder (or several,
 separated by ``os.pathsep``) whose ``NAME.csv`` files can then be named like the
-bundled ones; a file there named like a bundled track takes precedence.
+bundled ones; a file there named like a bundled track takes precedence, with a warning
+(:class:`TrackShadowWarning`), and the track's provenance (``loaded_from``) names that file.
 """
 
 from __future__ import annotations
 
 import importlib.resources
 import os
+import warnings
 from pathlib import Path
 
-from ._track import Track, TrackError, load_track
+from ._track import BUNDLED_SOURCE, Track, TrackError, load_track, read_track_file
 
 BUNDLED = ("section1", "section2", "section3")  #: the paper's three sections (calibrated stand-ins)
 #: other bundled tracks: "stress", twice section 3's RMS (section 3's spectral family, another seed)
 EXTRA_BUNDLED = ("stress",)
 _PACKAGE = "railsusp_jax._data.tracks"
+
+
+class TrackShadowWarning(UserWarning):
+    """A file of $RAILSUSP_TRACK_DIR is used in place of the bundled track of the same name."""
 
 
 def extra_track_dirs() -> list[Path]:
@@ -44,12 +50,15 @@ def bundled_track(name: str) -> Track:
     for d in extra_track_dirs():
         f = d / f"{name}.csv"
         if f.is_file():
+            if name in BUNDLED + EXTRA_BUNDLED:
+                warnings.warn(f"{f}: track {name!r} is read from this file ($RAILSUSP_TRACK_DIR), not the bundled "
+                              "stand-in of that name", TrackShadowWarning, stacklevel=2)
             return load_track(f, name=name)
     if name not in BUNDLED + EXTRA_BUNDLED:
         raise TrackError(f"unknown track {name!r}; available by name: {', '.join(available_tracks())} "
                          "(or give a CSV path)")
     with importlib.resources.as_file(_bundled_file(name)) as f:
-        return load_track(f, name=name)
+        return read_track_file(Path(f), name, BUNDLED_SOURCE + name)
 
 
 def resolve_track(spec: str) -> Track:

@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from . import _psd as spectra
+from ._plausibility import require_rms, require_spacing
+from ._resources import require_memory
 from ._track import Track, make_track
 
 #: reference wavelength of the spectral tilt: (Omega / Omega_ref)^tilt equals 1 at 20 m
 TILT_REFERENCE_M = 20.0
+#: the default raised-cosine fade-in at the start of a synthetic track (m)
+FADE_IN_M = 50.0
 
 
 def spectral_shape(omega, highpass_m=None, highpass_order=2.0, tilt=0.0, xp=np):
@@ -65,6 +71,75 @@ def _smooth_envelope(s, segments, transition):
     return env
 
 
+#: peak bytes per sample of :func:`synthesize_track`: the spectral synthesis's numpy temporaries, the
+#: inverse FFT's work buffers (largest, ~150 bytes, for a sample count with a large prime factor: Bluestein's
+#: algorithm) and the track's arrays; measured 169-173 (peak resident memory; tests/studies/test_estimates.py)
+SYNTH_BYTES_PER_SAMPLE = 192
+#: the largest relative level of an envelope segment (levels are relative: the track is scaled to its RMS)
+ENVELOPE_MAX_LEVEL = 1e6
+
+
+def _check_envelope(envelope, length_m: float) -> None:
+    """Segments (start_m, end_m, level) in order, not overlapping, within [0, length_m], level in (0, 1e6]."""
+    prev_end = None
+    for i, seg in enumerate(envelope, start=1):
+        try:
+            a, b, c = (float(v) for v in seg)
+        except (TypeError, ValueError):
+            raise ValueError(f"envelope: segment {i} must be (start_m, end_m, level), got {seg!r}") from None
+        what = f"envelope: segment {i} ({a:g}:{b:g}:{c:g})"
+        if not all(math.isfinite(v) for v in (a, b, c)):
+            raise ValueError(f"{what}: start, end and level must be finite")
+        if not 0 < c <= ENVELOPE_MAX_LEVEL:
+            raise ValueError(f"{what}: the level is a relative scale and must be > 0 and <= {ENVELOPE_MAX_LEVEL:g}, "
+                             f"got {c:g}")
+        if not 0 <= a < b <= length_m * (1 + 1e-12):
+            raise ValueError(f"{what}: need 0 <= start < end <= the track length {length_m:g} m")
+        if prev_end is not None and a < prev_end:
+            raise ValueError(f"{what}: starts before segment {i - 1} ends ({prev_end:g} m); segments must be in "
+                             "order and must not overlap")
+        prev_end = b
+
+
+def check_synthesis(psd: str, length_m: float, spacing_m: float, rms_mm: float, band_m, seed: int = 0,
+                    fade_in_m: float = FADE_IN_M, envelope=None, highpass_m=None, highpass_order: float = 2.0,
+                    tilt: float = 0.0) -> int:
+    """The number of samples of a :func:`synthesize_track` call, after checking every argument (a
+    ValueError naming the parameter and its allowed range): the plausibility rules of track data for
+    ``spacing_m`` and ``rms_mm`` among them. Allocates nothing."""
+    spectra.get_psd(psd)
+    try:
+        lmin, lmax = (float(v) for v in band_m)
+    except (TypeError, ValueError):
+        raise ValueError(f"band_m: expected (min, max) wavelengths in m, got {band_m!r}") from None
+    if not (0 < lmin < lmax < math.inf):
+        raise ValueError(f"band_m: must satisfy 0 < min < max wavelength (finite, m), got {band_m}")
+    if not spacing_m > 0:
+        raise ValueError(f"spacing_m: must be > 0 (m), got {spacing_m}")
+    require_spacing(spacing_m, "spacing_m")
+    if not (math.isfinite(length_m) and length_m > 2 * spacing_m):
+        raise ValueError(f"length_m: must be finite and longer than 2 spacings ({2 * spacing_m:g} m), got {length_m}")
+    if lmin < 2 * spacing_m:
+        raise ValueError(f"band_m: shortest wavelength {lmin} m is below the Nyquist limit 2*spacing = "
+                         f"{2 * spacing_m} m")
+    if not rms_mm > 0:
+        raise ValueError(f"rms_mm: must be > 0, got {rms_mm}")
+    require_rms(rms_mm, "rms_mm")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed: must be an integer >= 0, got {seed!r}")
+    if not (math.isfinite(fade_in_m) and fade_in_m >= 0):
+        raise ValueError(f"fade_in_m: must be finite and >= 0 (m), got {fade_in_m}")
+    if highpass_m is not None and not (highpass_m > 0 and math.isfinite(highpass_m)):
+        raise ValueError(f"highpass_m: must be finite and > 0 m (or None), got {highpass_m}")
+    if not (0 < highpass_order <= 16):
+        raise ValueError(f"highpass_order: must be in (0, 16], got {highpass_order}")
+    if not np.isfinite(tilt) or abs(tilt) > 4:
+        raise ValueError(f"tilt: must be finite and within [-4, 4], got {tilt}")
+    if envelope:
+        _check_envelope(envelope, length_m)
+    return int(round(length_m / spacing_m)) + 1
+
+
 def synthesize_track(
     psd: str = "german-low",
     length_m: float = 2500.0,
@@ -73,11 +148,12 @@ def synthesize_track(
     band_m: tuple[float, float] = (3.0, 80.0),
     seed: int = 0,
     name: str = "synthetic",
-    fade_in_m: float = 50.0,
+    fade_in_m: float = FADE_IN_M,
     envelope: list[tuple[float, float, float]] | None = None,
     highpass_m: float | None = None,
     highpass_order: float = 2.0,
     tilt: float = 0.0,
+    max_memory: float | None = None,
 ) -> Track:
     """Seeded Gaussian track from a one-sided PSD, band-limited in wavelength.
 
@@ -89,23 +165,17 @@ def synthesize_track(
     scaled to exactly ``rms_mm``. ``highpass_m``, ``highpass_order`` and ``tilt`` shape the
     spectrum inside the band (:func:`spectral_shape`; the calibrated bundled tracks use them,
     the defaults give the plain band-limited spectrum).
+
+    The arguments are checked first (:func:`check_synthesis`: the plausibility rules of track data
+    among them), then the memory the synthesis needs (about ``SYNTH_BYTES_PER_SAMPLE`` bytes per
+    sample) against the limit (``max_memory`` bytes, else ``$RAILSUSP_MAX_MEMORY`` GB, else the
+    machine's available memory): a job beyond it is refused before anything is allocated.
     """
+    n = check_synthesis(psd, length_m, spacing_m, rms_mm, band_m, seed, fade_in_m, envelope, highpass_m,
+                        highpass_order, tilt)
+    require_memory(n * SYNTH_BYTES_PER_SAMPLE, f"a synthetic track of {n:.3g} samples ({length_m:g} m at "
+                                               f"{spacing_m:g} m)", max_memory)
     lmin, lmax = band_m
-    if not (0 < lmin < lmax):
-        raise ValueError(f"band must satisfy 0 < min < max wavelength, got {band_m}")
-    if spacing_m <= 0 or length_m <= 2 * spacing_m:
-        raise ValueError(f"need spacing > 0 and length > 2 spacing, got {spacing_m}, {length_m}")
-    if lmin < 2 * spacing_m:
-        raise ValueError(f"shortest wavelength {lmin} m is below the Nyquist limit 2*spacing = {2 * spacing_m} m")
-    if rms_mm <= 0:
-        raise ValueError(f"rms_mm must be > 0, got {rms_mm}")
-    if highpass_m is not None and not highpass_m > 0:
-        raise ValueError(f"highpass_m must be > 0 m (or None), got {highpass_m}")
-    if not (0 < highpass_order <= 16):
-        raise ValueError(f"highpass_order must be in (0, 16], got {highpass_order}")
-    if not np.isfinite(tilt) or abs(tilt) > 4:
-        raise ValueError(f"tilt must be finite and within [-4, 4], got {tilt}")
-    n = int(round(length_m / spacing_m)) + 1
     om, amp = base_amplitudes(psd, n, spacing_m, band_m)
     if highpass_m is not None or tilt != 0.0:
         inband = amp > 0
