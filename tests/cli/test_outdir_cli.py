@@ -313,3 +313,12 @@ def test_ctrl_c_in_a_forced_optimize_leaves_the_old_run(capsys, tmp_path, old_op
     rc, _, err = run(capsys, *optimize_args(track200, old_opt))
     assert rc == 2 and "finished optimisation" in one_line(err)
     assert snapshot(old_opt) == before and sorted(n for n in os.listdir(old_opt) if n.startswith(".")) == [LOCK]
+
+
+def test_a_failing_optimize_leaves_an_unfinished_checkpoint(capsys, tmp_path, track200):
+    """One SLSQP iteration ends infeasible (exit 3): its checkpoint must not say finished."""
+    out = tmp_path / "run"
+    rc, _, err = run(capsys, *optimize_args(track200, out, "--maxiter", "1"))
+    assert rc == 3 and "did not converge" in one_line(err)
+    ck = json.loads((out / "checkpoint.json").read_text())
+    assert ck["finished"] is False and len(ck["history"]) >= 2
