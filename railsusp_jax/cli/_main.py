@@ -12,6 +12,7 @@ import importlib
 import os
 import re
 import sys
+import warnings
 
 if __name__ == "__main__":  # python -m railsusp_jax.cli._main: as the console script (signals before JAX)
     raise SystemExit(importlib.import_module("railsusp_jax.cli._entry").main())
@@ -88,11 +89,23 @@ def _fail(code: int, text: str) -> int:
     return code
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A library warning as one line in the CLI's words (``railsusp: warning: ...``), escaped."""
+    print(f"railsusp: warning: {for_terminal(_as_options(' '.join(str(message).split())), lines=False)}",
+          file=sys.stderr, flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run a ``railsusp`` command in this process and return its exit status (a KeyboardInterrupt gives
     130); the console script, which also owns the signals, is :func:`railsusp_jax.cli._entry.main`."""
-    argv = sys.argv[1:] if argv is None else list(argv)
+    argv = sys.argv[1:] if argv is None else [os.fspath(a) if isinstance(a, os.PathLike) else str(a) for a in argv]
     debug = "--debug" in argv
+    with warnings.catch_warnings():
+        warnings.showwarning = _show_warning
+        return _run(argv, debug)
+
+
+def _run(argv: list[str], debug: bool) -> int:
     try:
         args = build_parser(next((a for a in argv if not a.startswith("-")), None)).parse_args(argv)
         enable_compilation_cache()
