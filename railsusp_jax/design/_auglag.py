@@ -72,9 +72,13 @@ def _parts(fun, lo, hi, inner, penalty_growth, grad_tol, first_tol):
 
 
 def _init(cons, x0, penalty):
-    m = cons(x0)[1].shape[0]
-    return (jnp.asarray(x0, dtype=jnp.float64), jnp.zeros(m), jnp.asarray(penalty, dtype=jnp.float64),
-            jnp.asarray(jnp.inf))
+    """The first carry. The constraint count comes from ``jax.eval_shape`` (an eager evaluation of the
+    problem would compile each of its operations on its own), and every leaf has the dtype and weak type
+    that ``outer_step`` returns, so the jitted step compiles once."""
+    x0 = jnp.asarray(x0, dtype=jnp.float64)
+    m = jax.eval_shape(cons, x0)[1].shape[0]
+    return (x0, jnp.zeros(m, dtype=jnp.float64), jnp.asarray(penalty, dtype=jnp.float64),
+            jnp.asarray(jnp.inf, dtype=jnp.float64))
 
 
 
