@@ -9,6 +9,7 @@ import math
 import sys
 
 from .._errors import NumericalError
+from ..control import K_O_RHO
 from ..model import ActuatorParams, VehicleParams, load_config
 from ..studies import SYNTHETIC_NOTE
 from ._text import for_terminal
@@ -117,15 +118,60 @@ def parse_band(s: str) -> tuple[float, float]:
     return a, b
 
 
+def _config(args) -> dict | None:
+    """The ``--config`` file (:func:`railsusp_jax.model.load_config`), read once per command; None without one."""
+    path = getattr(args, "config", None)
+    if not path:
+        return None
+    cached = getattr(args, "_loaded_config", None)
+    if cached is None or cached[0] != path:
+        cached = (path, load_config(path))
+        args._loaded_config = cached
+    return cached[1]
+
+
+def _refuse_unread_tables(args, cfg: dict) -> None:
+    """A sweep runs K_o's weights (unless swept) and Table VI's actuator: a [controller] or [actuator] table it
+    would not read is refused rather than ignored."""
+    if getattr(args, "command", None) != "sweep":
+        return
+    raw = cfg["raw"]
+    if "controller" in raw and getattr(args, "controller", "lqr") != "passive":
+        raise ValueError(f"{args.config}: [controller]: sweep does not read the LQR weights of a config (it runs "
+                         "K_o unless they are swept): sweep rho1..rho4 (e.g. rho4=4e-11:1e-10:5) or drop the table")
+    if raw.get("actuator") and getattr(args, "actuator", "ideal") == "electromechanical":
+        raise ValueError(f"{args.config}: [actuator]: sweep runs Table VI's actuator: sweep its fields (e.g. "
+                         "screw_pitch=7e-4:9e-4:5) or drop the table")
+
+
 def vehicle(args) -> VehicleParams:
-    p = load_config(args.config)["vehicle"] if getattr(args, "config", None) else VehicleParams()
+    """The vehicle of ``--config`` [vehicle] (Table V without it) at ``--speed``. The config's [controller] weights
+    become the default of ``--rho`` (an explicit ``--rho`` wins) for the commands that take one."""
+    cfg = _config(args)
+    p = VehicleParams() if cfg is None else cfg["vehicle"]
+    if cfg is not None:
+        _refuse_unread_tables(args, cfg)
+        if hasattr(args, "rho") and args.rho is None and cfg["controller"] is not None:
+            args.rho = weights(args)
     if getattr(args, "speed", None) is not None:
         p = p.replace(speed=args.speed)
     return p
 
 
 def actuator(args) -> ActuatorParams | None:
-    return load_config(args.config)["actuator"] if getattr(args, "config", None) else None
+    cfg = _config(args)
+    return None if cfg is None else cfg["actuator"]
+
+
+def weights(args) -> tuple[float, ...] | None:
+    """LQR weights rho1..rho4: ``--rho`` where the command has it and it is given, else the config's
+    [controller] table (weights it leaves out are K_o's), else None (K_o)."""
+    if getattr(args, "rho", None) is not None:
+        return tuple(args.rho)
+    cfg = _config(args)
+    if cfg is None or cfg["controller"] is None:
+        return None
+    return tuple(cfg["controller"].get(k, K_O_RHO[i]) for i, k in enumerate(("rho1", "rho2", "rho3", "rho4")))
 
 
 def emit(obj: dict, as_json: bool, text: str) -> None:

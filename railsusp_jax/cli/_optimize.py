@@ -12,7 +12,7 @@ from ..studies import run_codesign, run_design_map, run_ensemble, run_spectral_d
 from ..studies._ensemble import TrackClass
 from ..track import BUNDLED, PSD_NAMES, resolve_track
 from ._common import (actuator, emit, finite, json_parent, nonneg_int, parse_band, positive, positive_int, track_meta,
-                      unit_interval, vehicle, vehicle_parent)
+                      unit_interval, vehicle, vehicle_parent, weights)
 
 
 def add_parser(sub):
@@ -256,7 +256,8 @@ def solver_of(args):
 
 
 def space_of(args) -> DesignSpace:
-    return DesignSpace.from_spec(args.vary, actuator(args), args.bounds)
+    """The design space of --vary and --bounds, from --config's [actuator] and [controller] (start and fixed values)."""
+    return DesignSpace.from_spec(args.vary, actuator(args), args.bounds, rho=weights(args))
 
 
 def problem_of(args, p, tracks, **kw) -> CoDesignProblem:
@@ -296,7 +297,8 @@ def _ensemble(args, p) -> int:
         raise ValueError("--ensemble and --design-map: one at a time")
     tc = parse_ensemble(args.ensemble)
     return _study(args, "ensemble design", lambda progress: run_ensemble(
-        tc, p, space=DesignSpace.from_spec(args.vary, None, args.bounds), actuator=IdealActuator(eta=args.eta),
+        tc, p, space=DesignSpace.from_spec(args.vary, None, args.bounds, rho=weights(args)),
+        actuator=IdealActuator(eta=args.eta),
         store=Store(mu=args.mu), objective=args.objective, constraint=args.ensemble_constraint,
         validation=args.validate_realisations, solver=SLSQP(maxiter=args.maxiter), out=args.out, force=args.force,
         progress=progress), ensemble_text)
@@ -309,7 +311,8 @@ def _spectral(args, p) -> int:
         raise ValueError("--domain spectral: the ideal actuator only (eq 14 with --eta, --mu)")
     if args.budget != 0.0:
         raise ValueError(f"--domain spectral bounds the expected energy ratio: --budget must be 0 (got {args.budget:g} J)")
-    problem = SpectralProblem(args.psd, args.band, args.rms, p, DesignSpace.from_spec(args.vary, None, args.bounds),
+    space = DesignSpace.from_spec(args.vary, None, args.bounds, rho=weights(args))
+    problem = SpectralProblem(args.psd, args.band, args.rms, p, space,
                               IdealActuator(eta=args.eta), Store(mu=args.mu), objective=args.objective,
                               points=args.points, energy_margin=args.energy_margin)
     return _study(args, "spectral design", lambda progress: run_spectral_design(

@@ -20,11 +20,16 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..model import ActivePlant, VehicleParams, active_plant
-from ..model._params import concrete_values, value_repr
-from ._riccati import care, check_riccati
+from ..model._config import RHO_INFO
+from ..model._params import check_fields, guard_fields, is_traced, value_repr
+from ._riccati import RiccatiError, care, check_riccati
 
 K_O_RHO = (0.01, 0.4, 0.01, 4e-11)
 K_FRUGAL_RHO = (0.01, 0.4, 0.01, 1e-10)
+
+
+#: name -> (symbol, unit, kind) of the weights (model.check_fields)
+_WEIGHTS_INFO = {k: (k, unit, kind) for k, (unit, kind) in RHO_INFO.items()}
 
 
 class OutputWeights(eqx.Module):
@@ -32,23 +37,19 @@ class OutputWeights(eqx.Module):
 
     Defaults: the paper's K_o. A pytree: ``jax.grad`` of a function of the weights returns
     an ``OutputWeights`` of derivatives. Concrete values must be finite, rho1..rho3 >= 0
-    and rho4 > 0."""
+    and rho4 > 0 (a ValueError); traced ones outside that range become NaN (the returned status, as
+    for :class:`~railsusp_jax.VehicleParams`)."""
 
     rho1: float = K_O_RHO[0]
     rho2: float = K_O_RHO[1]
     rho3: float = K_O_RHO[2]
     rho4: float = K_O_RHO[3]
 
+    def __post_init__(self):
+        guard_fields(self, _WEIGHTS_INFO)
+
     def __check_init__(self):
-        for i, name in enumerate(("rho1", "rho2", "rho3", "rho4")):
-            arr = concrete_values(name, getattr(self, name), "OutputWeights")
-            if arr is None:
-                continue
-            ok = np.isfinite(arr) & ((arr > 0) if i == 3 else (arr >= 0))
-            if not np.all(ok):
-                v = float(np.ravel(arr)[np.argmin(np.ravel(ok))])
-                rng = "finite and > 0 (N^-2)" if i == 3 else "finite and >= 0"
-                raise ValueError(f"LQR weight {name} must be {rng}, got {v:g}")
+        check_fields(self, _WEIGHTS_INFO, "OutputWeights (LQR weight)")
 
     @classmethod
     def of(cls, rho) -> "OutputWeights":
@@ -113,12 +114,17 @@ def lqr_design(p: VehicleParams | ActivePlant, weights=None) -> LQRSolution:
     """Solve eqs (10)-(13) once: the gain K, the Riccati solution S.
 
     Differentiable under jit/vmap in both modes (``jax.jvp``/``jacfwd`` and ``jax.grad``/``jacrev``:
-    one implicit tangent rule of the Riccati solve, transposed by JAX for reverse mode)."""
+    one implicit tangent rule of the Riccati solve, transposed by JAX for reverse mode). An eager call
+    whose gain is not finite raises :class:`RiccatiError`; a traced one returns it (NaN: the status)."""
     plant = _plant(p)
     w = OutputWeights.of(weights)
     A, B, Q, R, N = lqr_weights(plant, w)
     S = care(A, B, Q, R, N)
     K = jnp.linalg.solve(R, B.T @ S + N.T)
+    if not is_traced(K) and not np.all(np.isfinite(np.asarray(K))):  # traced: the NaN gain is the status
+        raise RiccatiError(f"lqr_design: the Riccati solve gave a non-finite gain at V = "
+                           f"{float(np.ravel(np.asarray(plant.speed))[0]):g} m/s with {w!r} (the plant is not "
+                           "stabilisable with these weights, or its parameters are singular)")
     return LQRSolution(K=K, S=S, plant=plant, weights=w)
 
 

@@ -60,7 +60,8 @@ import jax
 import jax.numpy as jnp
 
 from ..model import NX, VEHICLE_OUTPUTS, ActuatorParams, VehicleParams, active_plant
-from ..model._power import electrical_power_parts, eq14_power_parts
+from ..model._params import check_fields, guard_fields
+from ..model._power import electrical_power_parts, eq14_power_parts, loss_coefficient
 from ._electromechanical import NA, electromechanical_system
 from ._lqr import K_FRUGAL_RHO, K_O_RHO, OutputWeights, lqr_design
 
@@ -81,6 +82,23 @@ class SwitchingSettings(eqx.Module):
     guard_width_J: float = 1.0  #: the projection is blended in over about this band below it
     guard_smooth_N: float = 1.0  #: softplus width of the smooth force clamp (ideal actuator, N)
     guard_smooth_V: float = 0.05  #: softplus width of the smooth voltage clamp (electromechanical, V)
+
+    def __post_init__(self):
+        """Concrete values out of range are refused (ValueError naming the field), traced ones become NaN
+        (as for VehicleParams); eta and mu are loss coefficients in [0, 1]."""
+        guard_fields(self, SETTINGS_INFO)
+        for name in ("eta", "mu"):
+            object.__setattr__(self, name, loss_coefficient(name, getattr(self, name)))
+        check_fields(self, SETTINGS_INFO, "SwitchingSettings")
+
+
+#: range rules of the SwitchingSettings fields besides eta and mu: name -> (symbol, unit, kind); the time
+#: constants and widths divide
+SETTINGS_INFO = {"E_ini": ("E_ini", "J", "any"), "E_th": ("E_th", "J", "any"), "hysteresis_J": ("band", "J", "nonneg"),
+                 "ramp_time_s": ("ramp", "s", "positive"), "relay_time_s": ("tau_h", "s", "positive"),
+                 "relay_width_J": ("w", "J", "positive"), "power_smooth_W": ("smooth", "W", "positive"),
+                 "guard_margin_J": ("margin", "J", "nonneg"), "guard_width_J": ("width", "J", "positive"),
+                 "guard_smooth_N": ("smooth", "N", "positive"), "guard_smooth_V": ("smooth", "V", "positive")}
 
 
 class SwitchingSystem(eqx.Module):

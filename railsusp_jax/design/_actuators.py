@@ -27,6 +27,7 @@ import numpy as np
 
 from ..control import close_loop
 from ..metrics import actuator_duty, electrical_energy, electrical_signals, energy, eq17_energy, ks_max
+from ..model._power import loss_coefficient
 
 RPM = 60.0 / (2.0 * np.pi)
 
@@ -41,6 +42,9 @@ class Store(eqx.Module):
     """The energy store: ``mu`` (0 <= mu < 1) is the share of regenerated energy lost on the way in."""
 
     mu: float = 0.0
+
+    def __check_init__(self):
+        loss_coefficient("mu", self.mu, below_one=True)
 
 
 class AbstractActuator(eqx.Module):
@@ -108,12 +112,15 @@ class IdealActuator(AbstractActuator):
     name: ClassVar[str] = "ideal"
     depends_on_eta: ClassVar[bool] = True
 
+    def __check_init__(self):
+        loss_coefficient("eta", self.eta, below_one=True)
+
     def track_measures(self, sim, space, x, store, width, limits):
         fl = energy(sim, self.eta, store.mu, width)
         return {"W": fl.W, "W_norm": fl.W / (fl.E_plus - fl.E_minus), "W_exact": energy(sim, self.eta, store.mu).W}
 
     def at(self, eta):
-        return eqx.tree_at(lambda a: a.eta, self, eta)
+        return eqx.tree_at(lambda a: a.eta, self, loss_coefficient("eta", eta))  # [0, 1]: see AbstractProblem.at
 
     def path(self):
         """s = r(eta, mu) = (1 - mu)(1 - eta)/(1 + eta) (W <= 0 iff A+/A- <= r), walked at mu = 0."""

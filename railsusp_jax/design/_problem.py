@@ -44,7 +44,10 @@ from .._programs import Program
 from ..control import lqr_design
 from ..metrics import DEFAULT_SUBSTEPS, RIDE_KEYS, ks_max, ride_indices, stability_measures
 from ..model import VehicleParams, active_plant
+from ..model._params import is_traced
+from ..model._power import loss_coefficient
 from ..simulate import simulate
+from ..simulate._engines import require_covers_vehicle
 from ..track import Track
 from ._actuators import AbstractActuator, IdealActuator, Store
 from ._space import DesignSpace
@@ -94,27 +97,47 @@ class Limits:
 
 
 def parse_objective(spec: str) -> tuple:
-    """'yca' or 'yca:1,psic:0.5' -> (('yca', 1.0), ('psic', 0.5))."""
+    """'yca' or 'yca:1,psic:0.5' -> (('yca', 1.0), ('psic', 0.5)); weights finite and > 0 (a weight <= 0
+    would maximise that index), each index once."""
     out = []
     for item in [s.strip() for s in spec.split(",") if s.strip()]:
         name, _, w = item.partition(":")
-        if name not in RIDE_KEYS:
-            raise ValueError(f"objective: unknown ride index {name!r}; expected some of {', '.join(RIDE_KEYS)}")
         try:
-            out.append((name, float(w) if w else 1.0))
+            out.append((name.strip(), float(w) if w else 1.0))
         except ValueError:
             raise ValueError(f"objective: weight of {name!r} must be a number, got {w!r}") from None
     if not out:
         raise ValueError("objective: empty")
-    return tuple(out)
+    return _check_terms(out)
+
+
+def _check_terms(terms) -> tuple:
+    """The objective's (index, weight) terms, refused naming the term: unknown index, a weight that is not
+    finite and > 0, an index given twice."""
+    seen = set()
+    for k, w in terms:
+        if k not in RIDE_KEYS:
+            raise ValueError(f"objective: term {k!r}: unknown ride index; expected some of {', '.join(RIDE_KEYS)}")
+        if isinstance(w, bool) or not isinstance(w, (int, float, np.floating, np.integer)) or not np.isfinite(w) \
+                or not w > 0:
+            raise ValueError(f"objective: term {k!r}: weight of {k!r} must be finite and > 0 (the objective is "
+                             f"minimised: a weight <= 0 would not minimise {k}), got {w!r}")
+        if k in seen:
+            raise ValueError(f"objective: term {k!r}: ride index given twice; give each index once with its weight")
+        seen.add(k)
+    return tuple((k, float(w)) for k, w in terms)
 
 
 def _objective(objective) -> tuple:
-    objective = parse_objective(objective) if isinstance(objective, str) else tuple(tuple(o) for o in objective)
-    for k, _ in objective:
-        if k not in RIDE_KEYS:
-            raise ValueError(f"objective: term {k!r}: expected ride indices from {RIDE_KEYS}")
-    return objective
+    if isinstance(objective, str):
+        return parse_objective(objective)
+    try:
+        terms = [tuple(o) for o in objective]
+    except TypeError:
+        raise ValueError(f"objective: expected 'yca:1,psic:0.5' or ((index, weight), ...), got {objective!r}") from None
+    if not terms or any(len(t) != 2 for t in terms):
+        raise ValueError(f"objective: expected (index, weight) pairs, got {objective!r}")
+    return _check_terms(terms)
 
 
 def problem_programs(prefix: str, compiler_options: dict | None = None) -> tuple:
@@ -207,14 +230,15 @@ class AbstractProblem(eqx.Module):
 
     def at(self, eta=None, mu=None, budget=None):
         """The same problem at another actuator eta, store mu or budget (J): arrays of the pytree, so
-        every (eta, mu) of a design map runs the same compiled programs."""
+        every (eta, mu) of a design map runs the same compiled programs. eta and mu may lie anywhere in
+        [0, 1] (a design map evaluates the end points 1 of its affine constraints), the budget must be finite."""
         out = self
         if eta is not None:
             out = eqx.tree_at(lambda q: q.actuator, out, out.actuator.at(eta))
         if mu is not None:
-            out = eqx.tree_at(lambda q: q.store.mu, out, mu)
+            out = eqx.tree_at(lambda q: q.store.mu, out, loss_coefficient("mu", mu))
         if budget is not None:
-            out = eqx.tree_at(lambda q: q.budget, out, budget)
+            out = eqx.tree_at(lambda q: q.budget, out, check_budget(budget))
         return out
 
     @property
@@ -290,7 +314,7 @@ class CoDesignProblem(AbstractProblem):
         self.space = DesignSpace.from_spec(space)
         self.actuator = IdealActuator() if actuator is None else actuator
         self.store = Store() if store is None else store
-        self.budget, self.objective = float(budget), _objective(objective)
+        self.budget, self.objective = float(check_budget(budget)), _objective(objective)
         self.limits, self.smooth_width, self.substeps = limits or Limits(), smooth_width, int(substeps)
         self.energy_constraint, self.batch_tracks = str(energy_constraint), bool(batch_tracks)
 
@@ -300,10 +324,12 @@ class CoDesignProblem(AbstractProblem):
                              f"ElectromechanicalActuator), got {self.actuator!r}")
         if not isinstance(self.store, Store):
             raise ValueError(f"store: expected a Store, got {self.store!r}")
-        _check_unit("mu", self.store.mu)
-        if self.eta is not None:
-            _check_unit("eta", self.actuator.eta)
+        check_losses(self.actuator, self.store)
+        check_budget(self.budget)
         self.actuator.check_space(self.space)
+        span = float(np.max(np.asarray(self.p.wheelset_offsets)))
+        for t in self.tracks:
+            require_covers_vehicle(t, span)
         if energy_quantile(self.energy_constraint) is not None:
             if self.budget != 0.0:
                 raise ValueError("budget: a quantile energy constraint needs the budget 0 (it bounds W / (E+ + |E-|))")
@@ -340,7 +366,8 @@ class CoDesignProblem(AbstractProblem):
         return self.actuator.loop(self.p, sol, self.space, x), sol
 
     def _track_measures(self, x, track, system):
-        sim = simulate(system, track, substeps=self.substeps if self.actuator.substepped else 1)
+        # the stability constraint and the evaluator's rejection of non-finite points check the design
+        sim = simulate(system, track, substeps=self.substeps if self.actuator.substepped else 1, check=False)
         out = ride_indices(sim)
         L, r, m = self.limits, self.limits.ks_rho, sim.mask
         out["secondary_ks"] = ks_max(jnp.stack([sim["z1"], sim["z2"]], 1), L.secondary_stroke_m, r, m)
@@ -401,6 +428,22 @@ class CoDesignProblem(AbstractProblem):
                 "min_damping_ratio": float(m["min_damping"])}
 
 
-def _check_unit(name: str, v) -> None:
-    if isinstance(v, (int, float)) and not 0.0 <= float(v) < 1.0:
-        raise ValueError(f"{name}: must lie in [0, 1), got {v}")
+def check_losses(actuator, store) -> None:
+    """The problem's eta (where the actuator has one) and mu in [0, 1) (1 would leave no regeneration: W <= 0
+    unreachable); a ValueError naming them (traced values: NaN, as in the energies)."""
+    loss_coefficient("mu", store.mu, below_one=True)
+    if getattr(actuator, "eta", None) is not None:
+        loss_coefficient("eta", actuator.eta, below_one=True)
+
+
+def check_budget(budget):
+    """A concrete energy budget must be a finite number of joules (a traced one passes)."""
+    if is_traced(budget):
+        return budget
+    try:
+        ok = not isinstance(budget, (bool, str, bytes)) and np.ndim(budget) == 0 and bool(np.isfinite(float(budget)))
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ValueError(f"budget: the energy budget must be a finite number of joules, got {budget!r}")
+    return budget

@@ -40,8 +40,10 @@ class AbstractSolver(eqx.Module):
 def _finish(problem, ev: Evaluator, rec: Recorder, x, *, solver, converged, message, iterations, strict,
             solver_multipliers=None, record_final=True) -> DesignSolution:
     """The solution at x with the one rule of every solver: infeasible (max violation above
-    FEASIBILITY_TOL) raises; a feasible end that did not converge is ``stalled`` - or, with a KKT
-    residual below 1e-4, ``successful`` - and ``strict`` refuses a stalled end with a larger one."""
+    FEASIBILITY_TOL) raises - "infeasible: ... cannot be met within the bounds" where a feasibility phase
+    from x finds no feasible point (:func:`least_violation`), else "did not converge" naming the feasible
+    point it found -; a feasible end that did not converge is ``stalled`` - or, with a KKT residual below
+    1e-4, ``successful`` - and ``strict`` refuses a stalled end with a larger one."""
     v, J = ev.checked(x)
     if record_final:
         rec.record(x, v[0], v[1:].max(), evaluations=ev.evaluations, jacobians=ev.jacobians, rejected=False)
@@ -52,9 +54,12 @@ def _finish(problem, ev: Evaluator, rec: Recorder, x, *, solver, converged, mess
         result = RESULTS.infeasible
     out = solution(problem, x, v, J, solver=solver, result=result, message=message, history=rec.history,
                    counts=ev.counts(iterations, rec.seconds), solver_multipliers=solver_multipliers)
-    if result is RESULTS.infeasible or (strict and result is RESULTS.stalled):
-        raise OptimizationError(f"{solver} did not converge: {message} (objective {out.objective:.6g}, max violation "
-                                f"{viol:.3g}, KKT residual {kkt:.3g}); last design {out.design}")
+    failed = (f"{solver} did not converge: {message} (objective {out.objective:.6g}, max violation {viol:.3g}, KKT "
+              f"residual {kkt:.3g}); last design {out.design}")
+    if result is RESULTS.infeasible:
+        raise OptimizationError(_infeasible_end(problem, ev, np.asarray(x, dtype=float), failed))
+    if strict and result is RESULTS.stalled:
+        raise OptimizationError(failed)
     rec.finish()  # only an accepted end marks the checkpoint finished
     return out
 
@@ -164,6 +169,62 @@ class TrustConstr(_ScipySolver):
                                       bounds=scipy.optimize.Bounds(lo, hi), constraints=[nlc], callback=callback,
                                       options={"gtol": self.tol, "xtol": self.tol, "maxiter": self.maxiter})
         return res, np.abs(np.asarray(res.v[0], dtype=float))
+
+
+def least_violation(ev: Evaluator, x, lo, hi, maxiter: int = 15):
+    """The feasibility phase: (x*, t*) with t* = max_i c_i(x*) as small as SLSQP finds it within the bounds
+    from x (min t subject to c_i(x) <= t; at most ``maxiter`` iterations; never worse than x itself). Where x
+    is already a first-order minimiser of the largest violation (:func:`violation_stationary`) it is returned
+    at once."""
+    v0, J0 = ev.value_and_jacobian(x)
+    if violation_stationary(x, J0[1:], v0[1:], lo, hi):
+        return x, float(v0[1:].max())
+    n, m = x.size, v0.size - 1
+    grad_t = np.eye(n + 1)[-1]
+    cons = {"type": "ineq", "fun": lambda z: z[-1] - ev.value(z[:-1])[1:],
+            "jac": lambda z: np.hstack([-ev.value_and_jacobian(z[:-1])[1][1:], np.ones((m, 1))])}
+    res = scipy.optimize.minimize(lambda z: z[-1], np.append(x, v0[1:].max()), jac=lambda z: grad_t,
+                                  method="SLSQP", bounds=[*zip(lo, hi), (None, None)], constraints=[cons],
+                                  options={"maxiter": maxiter, "ftol": 1e-12})
+    xs = np.clip(np.asarray(res.x[:-1], dtype=float), lo, hi)
+    ts = float(ev.value(xs)[1:].max()) if not ev.point(xs).rejected else np.inf
+    return (xs, ts) if ts < v0[1:].max() else (x, float(v0[1:].max()))
+
+
+def violation_stationary(x, G, c, lo, hi, tol: float = 1e-6) -> bool:
+    """Whether no move within the bounds lowers the largest violation max_i c_i at x to first order (a
+    Fritz-John point of min max c): a convex combination of the gradients of the constraints at the
+    maximum (within 1e-6 of it) whose projection on the bounds vanishes, relative to those gradients."""
+    top = c >= c.max() - 1e-6 * max(1.0, abs(c.max()))
+    Gt = G[top]
+    scale = max(float(np.max(np.linalg.norm(Gt, axis=1))), 1e-300)
+    f = free(x, lo, hi)
+    w = 1e3 * scale  # the row sum(lambda) = 1, weighted so that it holds to ~1e-3
+    A = np.vstack([Gt[:, f].T, np.full((1, Gt.shape[0]), w)])
+    lam = scipy.optimize.nnls(A, np.append(np.zeros(int(f.sum())), w))[0]
+    if lam.sum() <= 0:
+        return False
+    r = Gt.T @ (lam / lam.sum())
+    r = np.where(x <= lo + 1e-9, np.minimum(r, 0.0), r)  # at a lower bound only a rise of x is a move
+    r = np.where(x >= hi - 1e-9, np.maximum(r, 0.0), r)
+    return bool(np.linalg.norm(r) <= tol * scale)
+
+
+def _infeasible_end(problem, ev: Evaluator, x, failed: str) -> str:
+    """The message of a solve that ended infeasible: "infeasible: ... cannot be met within the bounds" where
+    the feasibility phase finds no feasible point either, else ``failed`` and the feasible point it found."""
+    lo, hi = problem.space.log_bounds()
+    xs, t = least_violation(ev, x, lo, hi)
+    design = problem.describe(xs)
+    if t <= FEASIBILITY_TOL:
+        return f"{failed}; a feasible point exists (max violation {t:.3g} at {design}): start from it (x0)"
+    c = ev.value(xs)[1:]
+    worst = [nm for nm, ci in zip(problem.constraint_names(), c) if ci > FEASIBILITY_TOL]
+    energy = [nm for nm in worst if nm.startswith("W")]
+    what = (f"the energy budget (W <= {float(problem.budget):g} J: {', '.join(energy)})" if energy
+            else f"the constraint(s) {', '.join(worst)}")
+    return (f"infeasible: {what} cannot be met within the bounds of {', '.join(problem.space.names)} (no move within "
+            f"the bounds lowers the largest normalised violation, {t:.3g}, at {design})")
 
 
 def restore_feasibility(ev: Evaluator, x, lo, hi, steps: int = 4, tol: float = 1e-9, max_violation: float = 1e-3):

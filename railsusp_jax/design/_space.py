@@ -37,7 +37,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-from ..control import K_O_RHO
+from ..control import K_O_RHO, OutputWeights
 from ..model import ActuatorParams
 
 ACTUATOR_FIELDS = {"k_t": "torque_constant", "n": "screw_pitch", "r_arm": "winding_resistance",
@@ -59,15 +59,18 @@ KNOWN = tuple(DEFAULT_BOUNDS)
 
 
 def parse_vary(spec: str) -> tuple[str, ...]:
-    """'rho,c_eq' -> ('rho1','rho2','rho3','rho4','c_eq'); aliases expanded, order kept."""
+    """'rho,c_eq' -> ('rho1','rho2','rho3','rho4','c_eq'); aliases expanded, order kept; a variable given
+    twice (also through an alias: 'rho,rho4') is refused."""
     out: list[str] = []
     for raw in [s.strip() for s in spec.split(",") if s.strip()]:
         for name in ALIASES.get(raw, raw).split(","):
             if name not in KNOWN:
                 raise ValueError(f"vary: unknown design variable {raw!r}; expected some of "
                                  f"{', '.join(KNOWN + ('rho', 'pi', 'actuator', 'K_p', 'K_i'))}")
-            if name not in out:
-                out.append(name)
+            if name in out:
+                raise ValueError(f"vary: design variable {name!r} given twice (in {spec!r}; 'rho' is rho1..rho4, "
+                                 "'pi' pi_kp,pi_ki, 'actuator' k_t,n,r_arm)")
+            out.append(name)
     if not out:
         raise ValueError("vary: no design variable given")
     return tuple(out)
@@ -87,6 +90,17 @@ def parse_bounds(spec: str | None) -> dict:
             raise ValueError(f"bounds: unknown design variable {name!r}; expected one of {', '.join(KNOWN)}")
         out[name] = (lo, hi)
     return out
+
+
+def _check_bounds_names(bounds: dict, names: tuple, gauge: str | None) -> None:
+    """Refuse bounds of a variable that is not free (they would be ignored), naming it and the free ones."""
+    for nm in bounds:
+        if nm in names:
+            continue
+        why = (f"{nm} is held at its start value to fix the common scale of rho1..rho4 (the gauge)" if nm == gauge
+               else f"{nm} is not varied")
+        raise ValueError(f"bounds: a bound for {nm!r}, but {why}; the varied design variables are "
+                         f"{', '.join(names)}")
 
 
 class DesignSpace(eqx.Module):
@@ -122,12 +136,14 @@ class DesignSpace(eqx.Module):
         spans = {"rho2", "rho4"} <= set(names) and ("rho13" in names or {"rho1", "rho3"} <= set(names))
         if fix_scale and spans:
             names, gauge = tuple(nm for nm in names if nm != "rho2"), "rho2"
-        bounds = {**DEFAULT_BOUNDS, **(bounds or {})}
+        bounds = {ALIASES[k] if k in ("K_p", "K_i") else k: v for k, v in (bounds or {}).items()}
+        _check_bounds_names(bounds, names, gauge)
+        bounds = {**DEFAULT_BOUNDS, **bounds}
         for nm in names:
             lo, hi = bounds[nm]
             if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
-                raise ValueError(f"bounds of design variable {nm!r} must satisfy 0 < lo < hi, got ({lo}, {hi})")
-        rho = tuple(float(r) for r in rho)
+                raise ValueError(f"bounds: design variable {nm!r} needs finite 0 < lo < hi, got ({lo}, {hi})")
+        rho = tuple(OutputWeights.of(rho).to_dict().values())  # four weights, each in its range
         if "rho13" in names:
             rho = (rho[0], rho[1], rho[0], rho[3])
         return cls(names=names, rho=rho, actuator=actuator or ActuatorParams(),
@@ -135,13 +151,14 @@ class DesignSpace(eqx.Module):
                    gauge=gauge)
 
     @classmethod
-    def from_spec(cls, vary, actuator: ActuatorParams | None = None, bounds=None) -> "DesignSpace":
-        """A DesignSpace as given, or one built from ``--vary``-style names ("rho,k_t" or a sequence) and
-        ``--bounds``-style bounds ("k_t=0.1:1" or a dict)."""
+    def from_spec(cls, vary, actuator: ActuatorParams | None = None, bounds=None, rho=None) -> "DesignSpace":
+        """A DesignSpace as given, or one built from ``--vary``-style names ("rho,k_t" or a sequence),
+        ``--bounds``-style bounds ("k_t=0.1:1" or a dict) and the fixed/start weights ``rho`` (None: K_o)."""
         if isinstance(vary, DesignSpace):
             return vary
         names = parse_vary(vary) if isinstance(vary, str) else tuple(vary)
-        return cls.create(names, actuator=actuator, bounds=parse_bounds(bounds) if isinstance(bounds, str) else bounds)
+        return cls.create(names, rho=K_O_RHO if rho is None else rho, actuator=actuator,
+                          bounds=parse_bounds(bounds) if isinstance(bounds, str) else bounds)
 
     @property
     def size(self) -> int:

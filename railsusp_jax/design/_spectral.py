@@ -33,7 +33,7 @@ from ..metrics import frequency
 from ..model import VehicleParams, active_plant
 from ..track import PSD_NAMES
 from ._actuators import IdealActuator, Store
-from ._problem import ENERGY_QUANTILE_SCALE, AbstractProblem, Limits, _check_unit, _objective, problem_programs
+from ._problem import ENERGY_QUANTILE_SCALE, AbstractProblem, Limits, _objective, check_losses, problem_programs
 from ._space import DesignSpace
 
 
@@ -46,7 +46,7 @@ class SpectralProblem(AbstractProblem):
         rms_mm: the track's RMS alignment in the band (mm).
         p, space, actuator, store, objective, limits: as for :class:`CoDesignProblem` (the actuator
             must be an :class:`IdealActuator`).
-        points: frequency points (>= 50).
+        points: frequency points (>= ``metrics.frequency.MIN_FREQUENCY_POINTS``, 50).
         peak_factor: Gaussian peak factor of the stroke constraints (peak = factor x sigma).
         energy_margin: required E[W] / (E+ + |E-|) <= -energy_margin, 0 <= margin < 1.
     """
@@ -80,15 +80,10 @@ class SpectralProblem(AbstractProblem):
                  energy_margin: float = 0.0):
         if psd not in PSD_NAMES:
             raise ValueError(f"psd: unknown spectrum {psd!r}; expected one of {', '.join(PSD_NAMES)}")
-        if not rms_mm > 0:
-            raise ValueError(f"rms_mm: must be > 0 mm, got {rms_mm}")
-        if not 0.0 <= float(energy_margin) < 1.0:
+        frequency.check_rms(rms_mm)
+        if not 0.0 <= float(energy_margin) < 1.0:  # NaN fails too
             raise ValueError(f"energy_margin: a share of E+ + |E-| in [0, 1), got {energy_margin}")
-        if not points >= 50:
-            raise ValueError(f"points: at least 50 frequency points, got {points}")
-        lo, hi = (float(b) for b in band_m)
-        if not 0 < lo < hi:
-            raise ValueError(f"band_m: 0 < LMIN < LMAX, got {tuple(band_m)}")
+        lo, hi = frequency.check_band(band_m, points)
         actuator = IdealActuator() if actuator is None else actuator
         if not isinstance(actuator, IdealActuator):
             raise ValueError(f"actuator: the spectral problem takes the ideal actuator only, got {actuator.name}")
@@ -106,8 +101,7 @@ class SpectralProblem(AbstractProblem):
         self.omega, self.spectrum, self.budget = om, St, 0.0
 
     def __check_init__(self):
-        _check_unit("eta", self.actuator.eta)
-        _check_unit("mu", self.store.mu)
+        check_losses(self.actuator, self.store)
 
     @property
     def track_names(self) -> list[str]:

@@ -12,6 +12,9 @@ positive and negative parts of v_a i_a: E+ = P+, E- = -(1 - mu) P-
 (:func:`electrical_from_works`). Those two functions are the only places either
 energy is formed; everything else computes works.
 
+The loss coefficients must lie in [0, 1]: a concrete eta or mu outside is a ``ValueError`` naming it,
+a traced one gives NaN energies (:func:`railsusp_jax.model._power.loss_coefficient`).
+
 Time integrals use the trapezoidal rule on the simulation samples. Derivatives:
 max(p, 0) is differentiated exactly except at p_k = 0 exactly (a measure-zero set of
 designs); ``smooth_width`` (W) replaces it by a softplus whose bias per sample is at
@@ -26,6 +29,7 @@ import jax
 import jax.numpy as jnp
 
 from ..model import electrical_power_parts, eq14_power_parts, soft_pos
+from ..model._power import loss_coefficient
 from ..model._params import value_repr
 from ..simulate import Simulation
 
@@ -76,14 +80,16 @@ def works_of_power(P, dt, smooth_width=None, mask=None) -> Works:
 
 
 def eq14_from_works(A_plus, A_minus, eta, mu) -> EnergyFlows:
-    """Eq (14) from the mechanical works (broadcasts over arrays of eta, mu)."""
+    """Eq (14) from the mechanical works (broadcasts over arrays of eta, mu, each in [0, 1])."""
+    eta, mu = loss_coefficient("eta", eta), loss_coefficient("mu", mu)
     Ep = (1 + eta) * A_plus
     Em = -(1 - mu) * (1 - eta) * A_minus
     return EnergyFlows(E_plus=Ep, E_minus=Em, W=Ep + Em)
 
 
 def electrical_from_works(P_plus, P_minus, mu) -> EnergyFlows:
-    """Electrical energy from the electrical works: regeneration scaled by (1 - mu)."""
+    """Electrical energy from the electrical works: regeneration scaled by (1 - mu), mu in [0, 1]."""
+    mu = loss_coefficient("mu", mu)
     Ep, Em = P_plus, -(1 - mu) * P_minus
     return EnergyFlows(E_plus=Ep, E_minus=Em, W=Ep + Em)
 
@@ -135,14 +141,14 @@ def energy_history(sim: Simulation, eta, mu) -> jnp.ndarray:
     """Running eq (14) W(t) (J), shape (N+1,), trapezoidal, per-actuator parts (on a padded track
     the samples past its end are not part of the run: ``sim.valid(...)`` keeps the real ones)."""
     U, zd = actuator_signals(sim)
-    pos, neg = eq14_power_parts(U * zd, eta, mu)
+    pos, neg = eq14_power_parts(U * zd, loss_coefficient("eta", eta), loss_coefficient("mu", mu))
     return cumulative_trapezoid((pos + neg).sum(axis=1), sim.dt)
 
 
 def electrical_energy_history(sim: Simulation, mu) -> jnp.ndarray:
     """Running electrical W_elec(t) (J), regeneration scaled by (1 - mu) (``sim.valid(...)`` as above)."""
     v, i = electrical_signals(sim)
-    pos, neg = electrical_power_parts(v * i, mu)
+    pos, neg = electrical_power_parts(v * i, loss_coefficient("mu", mu))
     return cumulative_trapezoid((pos + neg).sum(axis=1), sim.dt)
 
 

@@ -29,10 +29,32 @@ from ..track import spectra
 from ._energy import EnergyFlows, eq14_from_works
 
 
-def omega_grid(V, band_m, n: int = 4000):
-    """Log-spaced angular frequencies (rad/s) covering the wavelength band at speed V."""
-    lmin, lmax = band_m
-    return jnp.geomspace(2 * np.pi * V / lmax, 2 * np.pi * V / lmin, n)
+#: fewest frequency points of a spectral grid: the variances are trapezoidal integrals over a log grid
+#: of the band (with fewer the integral is meaningless: 1 point gives a zero variance and a NaN energy)
+MIN_FREQUENCY_POINTS = 50
+
+
+def check_band(band_m, points: int | None = None) -> tuple[float, float]:
+    """(LMIN, LMAX) of a wavelength band (m), refused unless 0 < LMIN < LMAX, both finite, and a point count
+    ``points`` below :data:`MIN_FREQUENCY_POINTS` (ValueErrors naming ``band_m`` and ``points``)."""
+    if points is not None and (isinstance(points, bool) or not isinstance(points, (int, np.integer))
+                               or points < MIN_FREQUENCY_POINTS):
+        raise ValueError(f"points: at least {MIN_FREQUENCY_POINTS} frequency points (the variances are trapezoidal "
+                         f"integrals over the band), got {points!r}")
+    try:
+        lo, hi = (float(b) for b in band_m)
+    except (TypeError, ValueError):
+        raise ValueError(f"band_m: a wavelength band (LMIN, LMAX) in m, got {band_m!r}") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi):
+        raise ValueError(f"band_m: the wavelength band needs finite 0 < LMIN < LMAX (m), got {lo:g}:{hi:g}")
+    return lo, hi
+
+
+def omega_grid(V, band_m, points: int = 4000):
+    """Log-spaced angular frequencies (rad/s) covering the wavelength band at speed V (band and ``points``
+    checked by :func:`check_band`)."""
+    lmin, lmax = check_band(band_m, points)
+    return jnp.geomspace(2 * np.pi * V / lmax, 2 * np.pi * V / lmin, points)
 
 
 #: largest relative residual |(j w I - A) G - E| / |E| of the eigenbasis resolvent that is accepted
@@ -200,9 +222,16 @@ def track_psd_time(psd_name: str, omega, V, rms_mm=None, band_m=None):
     S = spectra.get_psd(psd_name)
     St = jnp.asarray(S(np.asarray(omega) / float(V))) / V
     if rms_mm is not None:
+        check_rms(rms_mm)
         var = jnp.trapezoid(St, omega)
         St = St * (rms_mm * 1e-3) ** 2 / var
     return St
+
+
+def check_rms(rms_mm) -> None:
+    """Refuse an RMS alignment (mm) that is not finite and > 0 (ValueError naming ``rms_mm``)."""
+    if not (isinstance(rms_mm, (int, float, np.floating, np.integer)) and np.isfinite(rms_mm) and rms_mm > 0):
+        raise ValueError(f"rms_mm: the track's RMS in the band must be finite and > 0 (mm), got {rms_mm!r}")
 
 
 def covariance(H, St, omega, i, j):
@@ -263,5 +292,6 @@ def track_psd_time_from_track(track, omega, V, rms_mm=None, band_m=None, nperseg
     Om, S = track_spatial_psd(track, nperseg)
     St = jnp.asarray(np.interp(np.asarray(omega) / float(V), Om, S)) / V
     if rms_mm is not None:
+        check_rms(rms_mm)
         St = St * (rms_mm * 1e-3) ** 2 / jnp.trapezoid(St, omega)
     return St

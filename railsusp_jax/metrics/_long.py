@@ -18,6 +18,7 @@ import numpy as np
 
 from ..model import LTISystem
 from ..simulate import FOH_BLOCK, foh_discretize, foh_outputs
+from ..simulate._engines import check_run
 from ._actuator import ActuatorDuty
 from ._energy import Works
 from ._ride import Deflections, RideIndices
@@ -109,6 +110,7 @@ def long_run_summary(system: LTISystem, track, *, substeps: int = 1, chunk: int 
     the passive vehicle or the ideal actuator."""
     if not isinstance(system, LTISystem):
         raise ValueError(f"long runs need a linear system (FOH); {type(system).__name__} is nonlinear")
+    check_run(system, track)  # what simulate refuses: a track shorter than the vehicle, an unstable system
     em = actuator is not None
     ss, mx, wk, wk_chunks, t_chunks, N1 = _stream(system, track, substeps, chunk, em)
     names = system.outputs

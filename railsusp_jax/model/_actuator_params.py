@@ -18,7 +18,7 @@ from typing import Any
 import equinox as eqx
 import jax.numpy as jnp
 
-from ._params import check_range, concrete_values
+from ._params import check_fields, guard_fields
 
 # name: (symbol, unit, kind) with kind "positive" (> 0) or "nonneg" (>= 0)
 ACTUATOR_INFO: dict[str, tuple[str, str, str]] = {
@@ -55,6 +55,9 @@ class ActuatorParams(eqx.Module):
     pi_proportional_gain: float = 6.0  #: PI proportional gain (V/N)
     pi_integral_gain: float = 0.5  #: PI integral gain (V/(N s))
 
+    def __post_init__(self):  # traced values: NaN outside the range (see VehicleParams)
+        guard_fields(self, ACTUATOR_INFO)
+
     def __check_init__(self):
         validate_actuator(self, "ActuatorParams")
 
@@ -81,11 +84,9 @@ class ActuatorParams(eqx.Module):
 
 
 def validate_actuator(a: ActuatorParams, source: str) -> ActuatorParams:
-    """Reject non-physical concrete values, element-wise for batches (tracers are skipped)."""
-    for name, (sym, unit, kind) in ACTUATOR_INFO.items():
-        arr = concrete_values(name, getattr(a, name), source)
-        if arr is not None:
-            check_range(name, arr, kind, sym, unit, source)
+    """Reject non-physical concrete values, element-wise for batches (traced values: NaN outside the range,
+    :func:`~railsusp_jax.model._params.guard_traced`)."""
+    check_fields(a, ACTUATOR_INFO, source)
     return a
 
 

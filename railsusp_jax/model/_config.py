@@ -1,4 +1,5 @@
-"""TOML configuration: ``[vehicle]`` (Table V) and ``[actuator]`` (Table VI) tables."""
+"""TOML configuration: ``[vehicle]`` (Table V), ``[actuator]`` (Table VI) and ``[controller]`` (the LQR
+weights of eqs (10)-(13)) tables."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ._actuator_params import ActuatorParams, actuator_from_dict
-from ._params import PARAM_INFO, VehicleParams, _check_value
+from ._params import PARAM_INFO, VehicleParams, _check_value, check_range, concrete_values
 
 
 def params_from_dict(values: dict[str, Any], source: str = "config", base: VehicleParams | None = None) -> VehicleParams:
@@ -23,12 +24,42 @@ def params_from_dict(values: dict[str, Any], source: str = "config", base: Vehic
     return dataclasses.replace(base, **clean)
 
 
+#: the LQR weights of a ``[controller]`` table: name -> (unit, kind) (rho4 weights the forces: > 0)
+RHO_INFO = {"rho1": ("-", "nonneg"), "rho2": ("-", "nonneg"), "rho3": ("-", "nonneg"), "rho4": ("N^-2", "positive")}
+
+
+def controller_from_dict(values: dict[str, Any], source: str = "config [controller]") -> dict[str, float]:
+    """The LQR weights a ``[controller]`` table gives: ``rho = [r1, r2, r3, r4]`` or some of ``rho1`` ..
+    ``rho4`` (the others are left to the caller: K_o's), not both; unknown keys and bad values refused."""
+    unknown = sorted(set(values) - {"rho", *RHO_INFO})
+    if unknown:
+        raise ValueError(f"{source}: unknown key(s) {unknown}; expected rho = [rho1, rho2, rho3, rho4] or some of "
+                         "rho1, rho2, rho3, rho4")
+    if "rho" in values:
+        if set(values) != {"rho"}:
+            raise ValueError(f"{source}: give rho = [...] or rho1..rho4, not both")
+        rho = values["rho"]
+        if not isinstance(rho, list) or len(rho) != 4:
+            raise ValueError(f"{source}: rho must be a list of 4 numbers [rho1, rho2, rho3, rho4], got {rho!r}")
+        values = dict(zip(RHO_INFO, rho))
+    out = {}
+    for name, v in values.items():
+        arr = concrete_values(name, v, source)
+        if arr is None or arr.ndim:
+            raise ValueError(f"{source}: '{name}' must be a single number, got {v!r}")
+        unit, kind = RHO_INFO[name]
+        check_range(name, arr, kind, name, unit, source)
+        out[name] = float(arr)
+    return out
+
+
 def load_config(path: str | Path) -> dict[str, Any]:
-    """Read a TOML config. Returns ``{"vehicle", "actuator", "raw"}``.
+    """Read a TOML config. Returns ``{"vehicle", "actuator", "controller", "raw"}``.
 
     Accepted tables: ``[vehicle]`` (fields of :class:`VehicleParams`),
     ``[actuator]`` (fields of :class:`ActuatorParams`) and
-    ``[controller]`` (kept raw).
+    ``[controller]`` (the LQR weights, :func:`controller_from_dict`; ``"controller"`` is None
+    without the table). Unknown tables and keys are refused naming them and the table.
     """
     path = Path(path)
     try:
@@ -51,4 +82,8 @@ def load_config(path: str | Path) -> dict[str, Any]:
     if not isinstance(act_raw, dict):
         raise ValueError(f"{path}: [actuator] must be a table")
     actuator = actuator_from_dict(act_raw, source=f"{path} [actuator]") if act_raw else ActuatorParams()
-    return {"vehicle": vehicle, "actuator": actuator, "raw": raw}
+    ctrl_raw = raw.get("controller")
+    if ctrl_raw is not None and not isinstance(ctrl_raw, dict):
+        raise ValueError(f"{path}: [controller] must be a table")
+    controller = None if ctrl_raw is None else controller_from_dict(ctrl_raw, source=f"{path} [controller]")
+    return {"vehicle": vehicle, "actuator": actuator, "controller": controller, "raw": raw}

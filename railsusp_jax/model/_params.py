@@ -5,9 +5,13 @@ speed ``V`` included. The paper's values are the defaults. Stiffness and damping
 values are "double" values as in Table V, i.e. per wheelset (primary) or per bogie
 (secondary), both sides together.
 
-Concrete values are validated on construction and by ``.replace`` (traced values
-inside ``jit``/``vmap`` cannot be checked there and are skipped): the message names
-the parameter, its symbol, the value and the allowed range.
+Concrete values are validated on construction and by ``.replace``: a ``ValueError``
+names the parameter, its symbol, the value and the allowed range. A traced value (inside
+``jit``/``grad``/``vmap``) cannot raise there without a host callback, which would keep the
+package's compiled programs from being exported: it is checked by :func:`guard_traced`
+instead, which turns a value outside its range into NaN (the returned status: every result
+built from it is NaN, and the eager entry points refuse non-finite results). Derivatives
+of valid values are unchanged.
 """
 
 from __future__ import annotations
@@ -38,7 +42,9 @@ PARAM_INFO: dict[str, tuple[str, str, str, str]] = {
     "primary_lateral_damping": ("C_py", "N s/m", "nonneg", "primary lateral damping (double)"),
     "primary_vertical_damping": ("C_pz", "N s/m", "nonneg", "primary vertical damping (double)"),
     "secondary_longitudinal_stiffness": ("K_sx", "N/m", "nonneg", "secondary longitudinal stiffness (double)"),
-    "secondary_lateral_stiffness": ("K_sy", "N/m", "nonneg", "secondary lateral stiffness (double)"),
+    # > 0: with K_sy = 0 the car body's lateral position is a free integrator and the LQR design has no
+    # stabilising Riccati solution (NaN gains, gradients and ride)
+    "secondary_lateral_stiffness": ("K_sy", "N/m", "positive", "secondary lateral stiffness (double)"),
     "secondary_vertical_stiffness": ("K_sz", "N/m", "nonneg", "secondary vertical stiffness (double)"),
     "secondary_longitudinal_damping": ("C_sx", "N s/m", "nonneg", "secondary longitudinal damping (double)"),
     "secondary_lateral_damping": ("C_sy", "N s/m", "nonneg", "secondary lateral damping (double); passive vehicle only"),
@@ -100,6 +106,9 @@ class VehicleParams(eqx.Module):
     lateral_creep_coefficient: float = 9.98e6  #: f_22
     conicity: float = 0.05  #: lambda
 
+    def __post_init__(self):
+        guard_fields(self, PARAM_INFO)
+
     def __check_init__(self):
         validate(self, source="VehicleParams")
 
@@ -119,10 +128,38 @@ class VehicleParams(eqx.Module):
         return {k: float(getattr(self, k)) for k in PARAM_INFO}
 
 
+def is_traced(value: Any) -> bool:
+    """Whether ``value`` is a JAX tracer (inside ``jit``/``grad``/``vmap``): not checkable on the host."""
+    return isinstance(value, jax.core.Tracer)
+
+
+def guard_traced(value, kind: str):
+    """A traced value with NaN where it is outside its range (kind "positive", "nonneg", "any": finite), so
+    that every result built from it is NaN (``jnp.where``: derivatives of valid values are unchanged, and
+    no host callback keeps a compiled program from being exported). Concrete values pass unchanged."""
+    if not is_traced(value):
+        return value
+    ok = jnp.isfinite(value)
+    if kind == "positive":
+        ok = ok & (value > 0)
+    elif kind == "nonneg":
+        ok = ok & (value >= 0)
+    return jnp.where(ok, value, jnp.nan)
+
+
+def guard_fields(module, info: dict) -> None:
+    """:func:`guard_traced` on every traced field of a module being initialised (``__post_init__``); ``info``:
+    name -> (symbol, unit, kind, ...) as for :func:`check_fields`."""
+    for name, (_, _, kind, *_) in info.items():
+        value = getattr(module, name)
+        if is_traced(value):
+            object.__setattr__(module, name, guard_traced(value, kind))
+
+
 def concrete_values(name: str, value: Any, where: str) -> np.ndarray | None:
-    """The concrete value(s) of a field as a float array; None for a tracer (checked where it is built)
-    or None itself (a pytree prefix such as a vmap ``in_axes`` spec)."""
-    if isinstance(value, jax.core.Tracer) or value is None:
+    """The concrete value(s) of a field as a float array; None for a tracer (guarded by :func:`guard_traced`
+    where it is built) or None itself (a pytree prefix such as a vmap ``in_axes`` spec)."""
+    if is_traced(value) or value is None:
         return None
     if isinstance(value, (bool, str, bytes)):
         raise ValueError(f"{where}: '{name}' must be a number, got {value!r}")
@@ -159,12 +196,18 @@ def _check_value(name: str, value: Any, where: str) -> float:
     return float(arr)
 
 
-def validate(p: VehicleParams, source: str = "VehicleParams") -> VehicleParams:
-    """Reject non-physical concrete values, element-wise for batches (tracers under jit are skipped)."""
-    for name, (sym, unit, kind, _) in PARAM_INFO.items():
-        arr = concrete_values(name, getattr(p, name), source)
+def check_fields(obj, info: dict, source: str) -> None:
+    """Reject non-physical concrete values of ``obj``'s fields, element-wise for batches; ``info``: name ->
+    (symbol, unit, kind, ...) (traced values: :func:`guard_traced`)."""
+    for name, (sym, unit, kind, *_) in info.items():
+        arr = concrete_values(name, getattr(obj, name), source)
         if arr is not None:
             check_range(name, arr, kind, sym, unit, source)
+
+
+def validate(p: VehicleParams, source: str = "VehicleParams") -> VehicleParams:
+    """Reject non-physical concrete values, element-wise for batches (traced values: :func:`guard_traced`)."""
+    check_fields(p, PARAM_INFO, source)
     return p
 
 

@@ -15,6 +15,33 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
+
+from ._params import is_traced
+
+
+def loss_coefficient(name: str, value, *, below_one: bool = False):
+    """``value`` of a loss coefficient (eta, mu) checked against [0, 1] (``below_one``: [0, 1)).
+
+    A concrete value outside is a ``ValueError`` naming ``name``; a traced one becomes NaN there
+    (the returned status: every energy formed from it is NaN; derivatives of valid values unchanged)."""
+    if value is None:
+        raise ValueError(f"{name}: a loss coefficient is needed (a number in [0, 1{')' if below_one else ']'})")
+    hi = "1)" if below_one else "1]"
+    if isinstance(value, (bool, str, bytes)):
+        raise ValueError(f"{name}: a loss coefficient must be a number in [0, {hi}, got {value!r}")
+    if is_traced(value):
+        ok = (value >= 0) & ((value < 1) if below_one else (value <= 1))
+        return jnp.where(ok, value, jnp.nan)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: a loss coefficient must be a number in [0, {hi}, got {value!r}") from None
+    ok = np.isfinite(arr) & (arr >= 0) & ((arr < 1) if below_one else (arr <= 1))
+    if not np.all(ok):
+        v = float(np.ravel(arr)[np.argmin(np.ravel(ok))])
+        raise ValueError(f"{name}: a loss coefficient must lie in [0, {hi}, got {v:g}")
+    return value
 
 
 def soft_pos(x, smooth_width=None):

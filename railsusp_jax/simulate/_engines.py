@@ -16,6 +16,19 @@ Engines
 - :class:`DiffraxSimulator` (module ``_diffrax``, loaded on first use): adaptive Runge-Kutta (diffrax Tsit5) on the same
   piecewise-linear input (diffrax ``LinearInterpolation``), steps clipped to the
   input's breakpoints. The engine for nonlinear loops and the cross-check.
+
+What a run refuses (``check=True``, the default; :func:`check_run`): a track no longer than the
+vehicle's wheelset span max(d) = 2l + 2a (20.5 m for Table V: on a shorter track the last
+wheelset never runs and the ride means nothing) - a ``ValueError`` naming the length and the
+minimum -, and an unstable linear system (max Re lambda(A) >= 0; a saturated loop's linear
+part) - an :class:`~railsusp_jax.UnstableSystemError` naming the speed and the largest real
+part: the run would grow without bound (the passive vehicle's critical speed is
+:func:`railsusp_jax.metrics.critical_speed`). Eager calls check on the host before running.
+Traced calls (inside ``jit``/``grad``/``vmap``) cannot raise without a host callback, which
+would keep the package's compiled programs from being exported: there the run's outputs and
+final state are NaN where a check fails (the returned status; ``jnp.where``, so derivatives of
+a valid run are unchanged). Callers that check the system themselves (the case programs, the
+co-design problems' stability constraint) pass ``check=False``.
 """
 
 from __future__ import annotations
@@ -25,8 +38,11 @@ import importlib
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
+from .._errors import UnstableSystemError
 from ..model import LTISystem, VehicleParams
+from ..model._params import is_traced
 from ..track import Track
 
 
@@ -231,20 +247,88 @@ def valid_mask(track: Track, n: int, substeps: int = 1):
 
 
 def simulate(system, track: Track, *, engine: str = "auto", substeps: int = 1, simulator=None,
-             x0=None) -> Simulation:
+             x0=None, check: bool = True) -> Simulation:
     """Run ``system`` over ``track`` at the speed it was built for.
 
     ``engine``: "foh" (exact for linear systems), "diffrax" (adaptive Runge-Kutta; the
     only one for nonlinear loops) or "auto" (FOH for linear systems). The run starts from
     ``system.initial_state()`` unless ``x0`` is given. Compiled once per system type, track
-    length and options (also when called outside jit; inside jit/grad/vmap it is inlined)."""
+    length and options (also when called outside jit; inside jit/grad/vmap it is inlined).
+    ``check``: refuse a track no longer than the vehicle and an unstable system (module docstring:
+    eager calls raise, traced calls return NaN outputs)."""
     if simulator is None:
         simulator = get_simulator(engine, nonlinear=not isinstance(system, LTISystem))
     elif engine != "auto":
         raise ValueError("give an engine name or a simulator, not both")
     if isinstance(simulator, FOHSimulator) and not isinstance(system, LTISystem):
         raise ValueError(f"the FOH engine needs a linear system; {type(system).__name__} is nonlinear (use diffrax)")
-    return _run(system, track, simulator, x0, substeps)
+    if not isinstance(substeps, (int, np.integer)) or isinstance(substeps, bool) or substeps < 1:
+        raise ValueError(f"substeps: an integer >= 1, got {substeps!r}")
+    traced = check and not check_run(system, track)
+    res = _run(system, track, simulator, x0, substeps)
+    if not traced:
+        return res
+    ok = _traced_ok(system, track)
+    return eqx.tree_at(lambda r: (r.y, r.x_final), res, (jnp.where(ok, res.y, jnp.nan),
+                                                         jnp.where(ok, res.x_final, jnp.nan)))
+
+
+def _linear_part(system):
+    """The A matrix whose eigenvalues decide stability: a linear system's, a saturated loop's linear part's
+    (None for other nonlinear systems: their runs are checked for finiteness by the caller)."""
+    lin = system if isinstance(system, LTISystem) else getattr(system, "lin", None)
+    return lin.A if isinstance(lin, LTISystem) else None
+
+
+def _span(system):
+    return jnp.max(jnp.asarray(system.offsets))
+
+
+def track_length(track: Track):
+    """Length of the real part of a (possibly padded) track, m (traced for a traced ``n_valid``)."""
+    if track.n_valid is None:
+        return (track.distance.shape[-1] - 1) * track.spacing
+    return (track.n_valid - 1) * track.spacing
+
+
+def check_run(system, track: Track) -> bool:
+    """Refuse, on the host, a track no longer than the vehicle's wheelset span (ValueError) and an
+    unstable linear system (UnstableSystemError); False where a value is traced (checked by
+    :func:`simulate` as a returned status instead), True where every check passed."""
+    offsets, A, n_valid = system.offsets, _linear_part(system), track.n_valid
+    if is_traced(offsets) or is_traced(n_valid) or is_traced(A) or is_traced(track.distance):
+        return False
+    require_covers_vehicle(track, float(np.max(np.asarray(offsets))))
+    if A is not None:
+        re = float(np.max(np.linalg.eigvals(np.asarray(A)).real))
+        if not re < 0:
+            speed = float(np.ravel(np.asarray(system.speed))[0])
+            raise UnstableSystemError(f"system: unstable at V = {speed:g} m/s (max Re lambda = {re:.4g} 1/s >= 0): "
+                                      "its run grows without bound and its ride means nothing (lower the speed: the "
+                                      "passive vehicle's critical speed is railsusp_jax.metrics.critical_speed)")
+    return True
+
+
+def require_covers_vehicle(track: Track, span: float) -> None:
+    """Refuse a track no longer than the wheelset span ``span`` (m): the last wheelset would never run on it."""
+    length = float(np.asarray(track_length(track)))
+    if not length > span:
+        raise ValueError(f"track: {track.name!r} is {length:.2f} m long, shorter than the vehicle: the minimum is its "
+                         f"wheelset span {span:.2f} m (wheelset 4 runs {span:.2f} m behind wheelset 1: on a shorter "
+                         "track it never runs and the ride means nothing); give a longer track")
+
+
+@jax.custom_batching.sequential_vmap
+def _abscissa(A):
+    """max Re lambda(A) (no derivative: a status), looped under vmap (as in metrics._stability)."""
+    return jnp.max(jnp.linalg.eigvals(jax.lax.stop_gradient(A)).real)
+
+
+def _traced_ok(system, track: Track):
+    """Whether a traced run passes the checks of :func:`check_run` (a traced boolean)."""
+    ok = jax.lax.stop_gradient(track_length(track) > _span(system))
+    A = _linear_part(system)
+    return ok if A is None else ok & (_abscissa(jax.lax.stop_gradient(A)) < 0)
 
 
 @eqx.filter_jit

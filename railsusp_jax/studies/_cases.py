@@ -23,6 +23,7 @@ from .._errors import NumericalError, UnstableSystemError
 from .._programs import Program
 from ..model import ActuatorParams, VehicleParams
 from ..simulate import Simulation, diffrax_simulator, simulate
+from ..simulate._engines import require_covers_vehicle as _require_covers
 from ..track import Track
 
 
@@ -62,7 +63,7 @@ class CaseResult:
 def _passive_case(p, track, *, engine):
     """One compiled program: the passive run, its ride and deflections, and A (for the stability check)."""
     system = build_system(p, Passive())[0]
-    sim = simulate(system, track, engine=engine)
+    sim = simulate(system, track, engine=engine, check=False)  # A is returned and checked on the host
     return sim, ride(sim), deflections(sim), system.A
 
 
@@ -73,7 +74,8 @@ def _lqr_case(p, track, weights, actuator, voltage_limit, current_limit, eta, mu
     em, limited = actuator is not None, hasattr(system, "lin")  # limited: the saturated (nonlinear) loop
     A = system.lin.A if limited else system.A
     simulator = diffrax_simulator(rtol=1e-8, atol=1e-10) if limited else None
-    sim = simulate(system, track, engine="auto" if limited else engine, substeps=substeps, simulator=simulator)
+    sim = simulate(system, track, engine="auto" if limited else engine, substeps=substeps, simulator=simulator,
+                   check=False)  # A is returned and checked on the host
     out = dict(sim=sim, S=sol.S, A=A, riccati=lqr_weights(sol.plant, sol.weights), ride=ride(sim),
                deflections=deflections(sim), t=sim.t)
     if em:
@@ -88,7 +90,7 @@ def _lqr_case(p, track, weights, actuator, voltage_limit, current_limit, eta, mu
 
 
 def _switching_case_run(system, track, *, substeps):
-    sim = simulate(system, track, substeps=substeps, simulator=diffrax_simulator(rtol=1e-8, atol=1e-10))
+    sim = simulate(system, track, substeps=substeps, simulator=diffrax_simulator(rtol=1e-8, atol=1e-10), check=False)
     return sim, ride(sim), deflections(sim), sim.t, jnp.all(jnp.isfinite(sim.y))
 
 
@@ -103,12 +105,9 @@ def _check_finite(sim: Simulation, what: str) -> None:
 
 
 def require_covers_vehicle(track: Track, p: VehicleParams) -> None:
-    """Refuse a track on which the last wheelset never runs (the ride of such a run means nothing)."""
-    length = float(np.asarray(track.distance)[-1] - np.asarray(track.distance)[0]) if len(track.distance) else 0.0
-    span = float(np.max(np.asarray(p.wheelset_offsets)))
-    if length <= span:
-        raise ValueError(f"track {track.name!r}: {length:.2f} m is shorter than the vehicle (wheelset 4 runs "
-                         f"{span:.2f} m behind wheelset 1); give a track longer than {span:.2f} m")
+    """Refuse a track on which the last wheelset never runs (the ride of such a run means nothing; the rule of
+    :func:`railsusp_jax.simulate.simulate`, checked before anything is compiled)."""
+    _require_covers(track, float(np.max(np.asarray(p.wheelset_offsets))))
 
 
 def run_case(track: Track, p: VehicleParams, controller: AbstractController | None = None, engine: str = "auto",
