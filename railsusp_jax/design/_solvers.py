@@ -220,7 +220,7 @@ def _infeasible_end(problem, ev: Evaluator, x, failed: str) -> str:
         return f"{failed}; a feasible point exists (max violation {t:.3g} at {design}): start from it (x0)"
     c = ev.value(xs)[1:]
     worst = [nm for nm, ci in zip(problem.constraint_names(), c) if ci > FEASIBILITY_TOL]
-    energy = [nm for nm in worst if nm.startswith("W")]
+    energy = [nm for nm in worst if nm.startswith("W[")]  # W <= budget per track (W_ratio...: a level-free bound)
     what = (f"the energy budget (W <= {float(problem.budget):g} J: {', '.join(energy)})" if energy
             else f"the constraint(s) {', '.join(worst)}")
     return (f"infeasible: {what} cannot be met within the bounds of {', '.join(problem.space.names)} (no move within "
