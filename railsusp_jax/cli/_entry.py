@@ -174,7 +174,7 @@ def main(argv: list[str] | None = None):
         fileio.INTERRUPTS.stop = _stop
         command = importlib.import_module("._main", __package__)
         _hold_signals_in_jax_cache_writes(fileio.uninterrupted)
-        rc = command.main(argv)
+        rc = command.main_with_cli_warnings(argv)
     except SystemExit as exc:
         rc = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
     except Exception as exc:  # noqa: BLE001  (the command catches its own: this is the import failing)

@@ -95,17 +95,19 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
           file=sys.stderr, flush=True)
 
 
+def main_with_cli_warnings(argv: list[str] | None = None) -> int:
+    """:func:`main` with library warnings printed as one line each (the console script's way; an
+    in-process :func:`main` leaves warnings to the caller, e.g. ``pytest.warns`` or a notebook)."""
+    with warnings.catch_warnings():
+        warnings.showwarning = _show_warning
+        return main(argv)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run a ``railsusp`` command in this process and return its exit status (a KeyboardInterrupt gives
     130); the console script, which also owns the signals, is :func:`railsusp_jax.cli._entry.main`."""
     argv = sys.argv[1:] if argv is None else [os.fspath(a) if isinstance(a, os.PathLike) else str(a) for a in argv]
     debug = "--debug" in argv
-    with warnings.catch_warnings():
-        warnings.showwarning = _show_warning
-        return _run(argv, debug)
-
-
-def _run(argv: list[str], debug: bool) -> int:
     try:
         args = build_parser(next((a for a in argv if not a.startswith("-")), None)).parse_args(argv)
         enable_compilation_cache()
