@@ -1,8 +1,15 @@
 """Typed results of :func:`~railsusp_jax.design.optimize`: a result code, statistics, the solution.
 
-The KKT residual and the active set are computed the same way for every solver: multipliers
-fitted by non-negative least squares on the active constraints (c > -``ACTIVE_TOL``), free
-variables only, and |grad f + sum lambda_i grad c_i| (projected on the bounds) / |grad f|.
+The KKT residual and the active set are computed the same way for every solver, from the end point
+alone (:func:`fitted_multipliers`): multipliers lambda >= 0 fitted by one non-negative least-squares
+problem over every constraint, |P(grad f + sum lambda_i grad c_i)|^2 + sum_i (lambda_i s_i)^2 with
+s_i = -c_i off the boundary (c < -``ACTIVE_TOL``; 0 on it): stationarity projected on the bounds
+and complementarity, so an interior-point end a little inside a binding constraint (trust-constr's
+barrier leaves W <= 0 at c ~ -1e-4 .. -1e-2) is measured by how far it is from a KKT point instead of
+by |grad f| (a residual of exactly 1 with "no active constraint" before #26). The residual is
+sqrt(|stationarity|^2 + |complementarity|^2) / |grad f|. A constraint is *active* where it is on its
+boundary (c > -``ACTIVE_TOL``) or binding: its fitted multiplier balances at least ``BINDING_SHARE``
+of the objective's gradient (lambda_i |grad c_i| >= BINDING_SHARE |grad f|).
 """
 
 from __future__ import annotations
@@ -17,6 +24,9 @@ import scipy.optimize
 from .._errors import NumericalError
 
 ACTIVE_TOL = 1e-5
+#: share of |grad f| a fitted multiplier must balance (lambda_i |grad c_i|) for its constraint to count as active
+#: off its boundary (an interior-point end next to a binding constraint)
+BINDING_SHARE = 0.1
 #: max violation of the normalised constraints a solution may have
 FEASIBILITY_TOL = 1e-6
 
@@ -91,8 +101,9 @@ class DesignSolution:
 
     @property
     def active(self) -> list:
-        """Names of the active constraints (c > -ACTIVE_TOL)."""
-        return [n for n, ci in zip(self.constraint_names, self.c) if ci > -ACTIVE_TOL]
+        """Names of the active constraints: on the boundary (c > -ACTIVE_TOL) or binding (:func:`active_mask`)."""
+        mask = active_mask(self.c, self.multipliers, self.jacobian)
+        return [n for n, a in zip(self.constraint_names, mask) if a]
 
     @property
     def at_bounds(self) -> list:
@@ -132,15 +143,30 @@ def free(x, lo, hi):
 
 
 def fitted_multipliers(x, J, c, lo, hi, active_tol=ACTIVE_TOL):
-    """(lambda >= 0 on the active constraints minimising |grad f + J_c' lambda| (projected), that residual)."""
+    """(lambda >= 0, KKT residual) at x from J = d[f, c]/dx: one non-negative least-squares fit over every
+    constraint of |grad f + G' lambda|^2 (free variables) + sum_i (lambda_i s_i)^2, s_i = -c_i where
+    c_i < -active_tol (else 0: on the boundary a multiplier costs nothing); the residual is
+    sqrt(|projected stationarity|^2 + |lambda s|^2) / |grad f| (see the module docstring)."""
     gf, G = J[0], J[1:]
-    active = c > -active_tol
+    c = np.asarray(c, dtype=float)
+    s = np.where(c > -active_tol, 0.0, -c)
     f = free(x, lo, hi)
     lam = np.zeros(len(c))
-    if active.any() and f.any():
-        sol, _ = scipy.optimize.nnls(G[active][:, f].T, -gf[f])
-        lam[active] = sol
-    return lam, projected_residual(x, gf, G, lam, lo, hi)
+    if len(c) and f.any():
+        A = np.vstack([G[:, f].T, np.diag(s)])
+        lam = scipy.optimize.nnls(A, np.concatenate([-gf[f], np.zeros(len(c))]))[0]
+    stat = projected_residual(x, gf, G, lam, lo, hi) * max(np.linalg.norm(gf), 1e-300)
+    comp = np.linalg.norm(lam * s)
+    return lam, float(np.hypot(stat, comp) / max(np.linalg.norm(gf), 1e-300))
+
+
+def active_mask(c, lam, J) -> np.ndarray:
+    """Active constraints: on the boundary (c > -ACTIVE_TOL) or binding, lambda_i |grad c_i| >= BINDING_SHARE
+    |grad f| (fitted multipliers ``lam``, J = d[f, c]/dx)."""
+    J = np.asarray(J, dtype=float)
+    gnorm = np.linalg.norm(J[1:], axis=1) if J.shape[0] > 1 else np.zeros(0)
+    binding = np.asarray(lam, dtype=float) * gnorm >= BINDING_SHARE * np.linalg.norm(J[0])
+    return (np.asarray(c) > -ACTIVE_TOL) | (binding & (np.asarray(lam) > 0))
 
 
 def projected_residual(x, gf, G, lam, lo, hi) -> float:

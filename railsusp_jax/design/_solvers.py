@@ -6,6 +6,12 @@ checkpoint after every iteration, callbacks), and return a
 :class:`~railsusp_jax.design.DesignSolution` whose KKT residual and active set are computed the
 same way for every solver.
 
+One stopping rule for every solver (:class:`StallRule`, fields ``stall_iterations``, ``stall_rtol``,
+``stall_vtol``): a run whose iterates have improved neither the objective nor the max violation by its
+tolerances for ``stall_iterations`` iterations stops (scipy's callbacks raise StopIteration) at its best
+feasible iterate; feasible there (after :func:`restore_feasibility`) it has converged
+(``RESULTS.successful``, with its KKT residual), still infeasible it is "infeasible", never a success.
+
 A resumed scipy run restarts the solver at the last iterate (its quasi-Newton state is not
 serialisable) and keeps the history; it converges to the same optimum (tests/design/test_optimize.py).
 """
@@ -64,9 +70,74 @@ def _finish(problem, ev: Evaluator, rec: Recorder, x, *, solver, converged, mess
     return out
 
 
+class StallRule:
+    """The stopping rule's state over one run: a filter of (objective, max violation) pairs (a max violation
+    within FEASIBILITY_TOL counts as 0). An iterate improves where no earlier one is at least as good in both,
+    that is where, against every filter entry (f_j, v_j), f < f_j - rtol |f_j| or v < v_j - vtol; the run
+    has stalled after ``iterations`` iterates in a row without improvement (None: never). A rejected trial
+    iterate (unstable loop) does not improve."""
+
+    def __init__(self, iterations: int | None, rtol: float, vtol: float):
+        if iterations is not None and (isinstance(iterations, bool) or int(iterations) != iterations
+                                       or iterations < 1):
+            raise ValueError(f"stall_iterations: an integer >= 1 or None (off), got {iterations!r}")
+        for name, t in (("stall_rtol", rtol), ("stall_vtol", vtol)):
+            if not (np.isfinite(t) and t >= 0):
+                raise ValueError(f"{name}: a finite tolerance >= 0, got {t!r}")
+        self.iterations, self.rtol, self.vtol = iterations, float(rtol), float(vtol)
+        self.filter: list[tuple[float, float]] = []
+        self.points: list[tuple[float, float, np.ndarray]] = []
+        self.since = 0
+
+    def update(self, x, objective, max_violation, rejected=False) -> bool:
+        """Add an iterate; whether the run has now stalled."""
+        f, v_raw = float(objective), float(max(0.0, max_violation))
+        v = 0.0 if v_raw <= FEASIBILITY_TOL else v_raw
+        better = not rejected and np.isfinite(f) and all(f < fj - self.rtol * abs(fj) or v < vj - self.vtol
+                                                         for fj, vj in self.filter)
+        if not rejected:
+            self.points.append((f, v_raw, np.asarray(x, dtype=float).copy()))
+        if better:
+            self.filter = [(fj, vj) for fj, vj in self.filter if not (f <= fj and v <= vj)] + [(f, v)]
+            self.since = 0
+        else:
+            self.since += 1
+        return self.iterations is not None and self.since >= self.iterations
+
+    def best(self):
+        """x of the best iterate: the least objective among the feasible ones (max violation within
+        FEASIBILITY_TOL; among those within rtol of it the least violation), else the least violation."""
+        ok = [p for p in self.points if p[1] <= FEASIBILITY_TOL]
+        if not ok:
+            return min(self.points, key=lambda p: p[1])[2] if self.points else None
+        fmin = min(p[0] for p in ok)
+        return min((p for p in ok if p[0] <= fmin + self.rtol * abs(fmin)), key=lambda p: p[1])[2]
+
+    def message(self) -> str:
+        return (f"stalled: neither the objective (by {self.rtol:g} relative) nor the max violation (by "
+                f"{self.vtol:g}) improved for {self.iterations} iterations; best feasible iterate")
+
+
+def _stalled_end(ev: Evaluator, stall: StallRule, x_last, lo, hi):
+    """The end of a stalled run: its best iterate, projected onto the active constraints where it is a hair
+    outside the feasible set (:func:`restore_feasibility`)."""
+    x = stall.best()
+    x = np.asarray(x_last if x is None else x, dtype=float)
+    if max(0.0, float(ev.value(x)[1:].max())) > 0.0:
+        xr = restore_feasibility(ev, x, lo, hi)
+        if xr is not None:
+            return xr, "; then projected onto the active constraints"
+    return x, ""
+
+
 class _ScipySolver(AbstractSolver):
     maxiter: int = 200
     tol: float = 1e-10
+    #: the stopping rule (:class:`StallRule`): iterations without improvement (None: off), the objective's
+    #: relative and the max violation's absolute (normalised) tolerance
+    stall_iterations: int | None = 3
+    stall_rtol: float = 1e-9
+    stall_vtol: float = 1e-9
     #: also stop at the first feasible iterate (max violation <= 1e-9) whose KKT residual is at or below this
     kkt_stop: float | None = None
     #: refuse a feasible end the solver did not report converged unless its KKT residual is below 1e-4
@@ -95,13 +166,20 @@ class _ScipySolver(AbstractSolver):
             return rec.record(x, e.value[0], e.value[1:].max(), evaluations=ev.evaluations, jacobians=ev.jacobians,
                               rejected=e.rejected)
 
+        stall = StallRule(self.stall_iterations, self.stall_rtol, self.stall_vtol)
+        for h in rec.history:  # a resumed run goes on with its iterates
+            stall.update(h["x"], h["objective"], h["max_violation"], h.get("rejected", False))
         if not rec.history:
-            record(x0)
-        stopped = []
+            e = record(x0)
+            stall.update(x0, e["objective"], e["max_violation"], e["rejected"])
+        stopped, stalled = [], []
 
         def callback(intermediate_result):
             x = np.asarray(intermediate_result.x)
-            record(x)
+            e = record(x)
+            if stall.update(x, e["objective"], e["max_violation"], e["rejected"]):
+                stalled.append(x)
+                raise StopIteration
             if self.kkt_stop is not None:
                 v, J = ev.value_and_jacobian(x)
                 if not ev.point(x).rejected and max(0.0, v[1:].max()) <= 1e-9:
@@ -112,12 +190,17 @@ class _ScipySolver(AbstractSolver):
         fun, jac = (lambda x: s(ev.value(x))[0]), (lambda x: s(ev.value_and_jacobian(x)[1])[0])
         cons, cons_jac = (lambda x: s(ev.value(x))[1:]), (lambda x: s(ev.value_and_jacobian(x)[1])[1:])
         res, lam = self._minimize(fun, jac, cons, cons_jac, x0, lo, hi, callback)
-        if not stopped:
+        if not (stopped or stalled):
             res = self._polish(ev, res, fun, jac, cons, cons_jac, lo, hi, callback)
         x = np.asarray(stopped[-1] if stopped else res.x)
         message = f"KKT residual <= {self.kkt_stop:g} at a feasible iterate" if stopped else str(res.message)
-        return _finish(problem, ev, rec, x, solver=self.name, converged=bool(stopped) or bool(res.success),
-                       message=message, iterations=int(res.nit), strict=self.strict,
+        if stalled:
+            x, projected = _stalled_end(ev, stall, stalled[-1], lo, hi)
+            message = stall.message() + projected
+        iterations = len(rec.history) - 1 if stalled or stopped else int(res.nit)
+        return _finish(problem, ev, rec, x, solver=self.name,
+                       converged=bool(stopped or stalled) or bool(res.success),
+                       message=message, iterations=iterations, strict=self.strict,
                        solver_multipliers=None if lam is None else scale * np.asarray(lam, dtype=float))
 
 
@@ -130,7 +213,11 @@ class SLSQP(_ScipySolver):
         maxiter: iterations per SLSQP run.
         tol: SLSQP's ``ftol``.
         kkt_stop: stop at the first feasible iterate with a KKT residual at or below it (None: off).
-        strict: raise on a stalled end whose KKT residual is above 1e-4.
+        strict: raise on a feasible end the solver did not report converged whose KKT residual is above 1e-4.
+        stall_iterations: stop after this many iterations without improvement (:class:`StallRule`; default 3,
+            None: off); a feasible best iterate is then converged.
+        stall_rtol: relative improvement of the objective that counts (default 1e-9).
+        stall_vtol: improvement of the max normalised violation that counts (default 1e-9).
     """
 
     name: ClassVar[str] = "SLSQP"
@@ -261,11 +348,16 @@ class AugmentedLagrangian(AbstractSolver):
         outer: outer iterations (fixed).
         inner: at most this many L-BFGS steps per outer iteration.
         penalty: the initial penalty r.
+        stall_iterations, stall_rtol, stall_vtol: the stopping rule over the outer iterates, as for
+            :class:`SLSQP` (default 3, 1e-9, 1e-9).
     """
 
     outer: int = 12
     inner: int = 100
     penalty: float = 1000.0
+    stall_iterations: int | None = 3
+    stall_rtol: float = 1e-9
+    stall_vtol: float = 1e-9
     name: ClassVar[str] = "auglag"
 
     def run(self, problem, x0=None, callbacks=(), checkpoint=None, resume=False):
@@ -279,7 +371,13 @@ class AugmentedLagrangian(AbstractSolver):
         else:  # checked against the shapes of a fresh state (traced, not computed)
             carry = tuple(jnp.asarray(s) for s in rec.resumed_state(jax.eval_shape(init, x0)))
         step = jax.jit(step)
+        stall = StallRule(self.stall_iterations, self.stall_rtol, self.stall_vtol)
+        for h in rec.history:
+            stall.update(h["x"], h["objective"], h["max_violation"])
+        stalled = False
         for j in range(len(rec.history), self.outer):
+            if stalled:
+                break
             carry, info = step(carry, jnp.asarray(float(j)))
             info = {k: np.asarray(v) for k, v in info.items()}
             if not np.all(np.isfinite(np.asarray(carry[0]))) or not np.isfinite(info["objective"]):
@@ -287,9 +385,12 @@ class AugmentedLagrangian(AbstractSolver):
             rec.record(carry[0], info["objective"], info["max_violation"],
                        state=[np.asarray(s).tolist() for s in carry], inner_iterations=int(info["inner"]),
                        penalty=float(info["penalty"]))
+            stalled = stall.update(carry[0], info["objective"], info["max_violation"])
         ev = Evaluator(problem)
         nc = len(problem.constraint_names())
         x, message = np.asarray(carry[0]), "fixed outer iterations"
+        if stalled:
+            x, message = np.asarray(stall.best(), dtype=float), stall.message()
         # the multiplier updates leave c of an active constraint alternating about 0 at the level of the
         # inexact inner solves (~1e-7): a last minimum-norm step onto the active constraints, as for SLSQP's
         # stalled ends (recorded as the final iterate)
@@ -297,5 +398,5 @@ class AugmentedLagrangian(AbstractSolver):
         if xr is not None:
             x, message = xr, message + ", then one feasibility restoration"
         return _finish(problem, ev, rec, x, solver=self.name, converged=True,
-                       message=message, iterations=self.outer, strict=True,
+                       message=message, iterations=len(rec.history), strict=True,
                        solver_multipliers=np.asarray(carry[1])[:nc], record_final=xr is not None)
