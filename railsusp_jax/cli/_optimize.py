@@ -193,8 +193,8 @@ def summary_text(res: dict) -> str:
     warn = "" if res["solver"]["success"] else (f"WARNING: the solver stopped without convergence "
                                                  f"({res['solver']['message']}); the point is feasible\n")
     lines = [f"{warn}optimum ({res['solver']['method']}, {res['solver']['iterations']} iterations, "
-             f"{res['solver']['seconds']:.1f} s): objective {res['objective']:.4f} "
-             f"(paper design {res['paper_design']['objective']:.4f}, {res['improvement_over_paper_pct']:+.2f} %)",
+             f"{res['solver']['seconds']:.1f} s): objective {res['objective']:.4f}",
+             *baseline_lines(res),
              "design: " + ", ".join(f"{k} = {v:.5g}" for k, v in d.items()),
              "active constraints: " + (", ".join(res["active"]) or "none")
              + (f"; at bounds: {', '.join(res['at_bounds'])}" if res["at_bounds"] else ""),
@@ -210,6 +210,25 @@ def summary_text(res: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _versus(res: dict, key: str, what: str) -> str:
+    b, imp = res["baselines"][key], res[f"improvement_vs_{key}_percent"]
+    if b["objective_mm_s2"] is None:
+        return f"  vs {what}: none found ({b['message']})"
+    W = list(b["W_J"].values())
+    w = f"W {W[0]:+.3f} J" if len(W) == 1 else f"max W {max(W):+.3f} J over {len(W)} tracks"
+    state = "meets the constraints" if b["feasible"] else f"violates them by {b['max_violation']:.3g}"
+    return (f"  vs {what} (rho4 {b['rho4']:.4g} N^-2, {w}, {state}): {b['objective_mm_s2']:.4f}; the optimum is "
+            f"{abs(imp):.2f} % {'lower' if imp >= 0 else 'higher'}")
+
+
+def baseline_lines(res: dict) -> list:
+    """The optimum against K_o's family held to the same constraints (the fair baseline) and K_o as it is."""
+    if "baselines" not in res:
+        return []
+    return [_versus(res, "paper_family", "K_o's family held to the same constraints"),
+            _versus(res, "paper_K_o", "the paper's K_o as it is")]
+
+
 def ensemble_text(res: dict) -> str:
     v = res["validation"]
     e, s = v["ensemble"], v["single_realisation"]
@@ -222,7 +241,8 @@ def ensemble_text(res: dict) -> str:
             f"({100 * e['self_powered_share']:.1f} %, worst W {e['worst_W_J']:+.2f} J), single-realisation optimum on "
             f"{s['self_powered']} ({100 * s['self_powered_share']:.1f} %, worst W {s['worst_W_J']:+.2f} J); ride cost "
             f"{e['ride_cost_over_single_pct']:+.2f} % over the single-realisation optimum\n"
-            f"note: {res['note']}\n")
+            + "".join(line + "\n" for line in baseline_lines(res))
+            + f"note: {res['note']}\n")
 
 
 def spectral_text(res: dict) -> str:

@@ -75,7 +75,8 @@ class StallRule:
     within FEASIBILITY_TOL counts as 0). An iterate improves where no earlier one is at least as good in both,
     that is where, against every filter entry (f_j, v_j), f < f_j - rtol |f_j| or v < v_j - vtol; the run
     has stalled after ``iterations`` iterates in a row without improvement (None: never). A rejected trial
-    iterate (unstable loop) does not improve."""
+    iterate (unstable loop) does not improve; an iterate equal to the one before (no step taken) is not
+    counted."""
 
     def __init__(self, iterations: int | None, rtol: float, vtol: float):
         if iterations is not None and (isinstance(iterations, bool) or int(iterations) != iterations
@@ -91,6 +92,9 @@ class StallRule:
 
     def update(self, x, objective, max_violation, rejected=False) -> bool:
         """Add an iterate; whether the run has now stalled."""
+        x = np.asarray(x, dtype=float)
+        if self.points and np.array_equal(x, self.points[-1][2]):
+            return False  # no step taken (trust-constr shrinking its trust region, updating its barrier): not counted
         f, v_raw = float(objective), float(max(0.0, max_violation))
         v = 0.0 if v_raw <= FEASIBILITY_TOL else v_raw
         better = not rejected and np.isfinite(f) and all(f < fj - self.rtol * abs(fj) or v < vj - self.vtol
@@ -246,9 +250,13 @@ class SLSQP(_ScipySolver):
 
 
 class TrustConstr(_ScipySolver):
-    """scipy's trust-constr (BFGS Hessians) with exact Jacobians. Arguments as for :class:`SLSQP`."""
+    """scipy's trust-constr (BFGS Hessians) with exact Jacobians. Arguments as for :class:`SLSQP`, but
+    ``stall_iterations`` defaults to 20: an interior-point method minimises f - mu sum log(s) for a falling
+    barrier mu, so its objective is not monotone (on 400 m of section1 its iterates 12 to ~25 all ride worse
+    than iterate 11 before it goes on to the optimum)."""
 
     name: ClassVar[str] = "trust-constr"
+    stall_iterations: int | None = 20
 
     def _minimize(self, fun, jac, cons, cons_jac, x0, lo, hi, callback):
         nlc = scipy.optimize.NonlinearConstraint(cons, -np.inf, 0.0, jac=cons_jac, hess=scipy.optimize.BFGS())

@@ -5,6 +5,8 @@ trust-constr or the JAX augmented Lagrangian), checkpoints every iteration into
 ``out/checkpoint.json`` and reports the optimum against the paper's hand-tuned design
 (K_o with Table VI) and the passive vehicle per track, the energy without smoothing,
 and the same design on tracks that were not used in the optimisation (robustness).
+``baselines`` (#26) holds K_o as it is and K_o's family held to the same constraints
+(:func:`~railsusp_jax.design._baselines.paper_baselines`); the improvement is quoted against both.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import equinox as eqx
 import numpy as np
 
 from ..design import LEGACY_KEYS, SLSQP, AbstractSolver, CoDesignProblem, optimize
+from ..design._baselines import improvement_percent, paper_baselines
 from ..metrics import RIDE_KEYS
 from ..model import passive
 from ..track import BUNDLED
@@ -122,6 +125,7 @@ def run(problem: CoDesignProblem, solver: AbstractSolver | None = None, *, valid
         "history": [{k: v for k, v in h.items() if k != "x"} for h in r.history],
         "x": [float(v) for v in r.x],
     }
+    res.update(baselines_json(problem, r.objective))
     if validate:
         res["robustness"] = robustness
     if any(getattr(t, "synthetic", False) for t in both.tracks):
@@ -129,6 +133,16 @@ def run(problem: CoDesignProblem, solver: AbstractSolver | None = None, *, valid
     if out is not None:
         write_outputs(Path(out), res)
     return res
+
+
+def baselines_json(problem, objective: float) -> dict:
+    """JSON ``baselines`` {"paper_K_o", "paper_family"} (:func:`paper_baselines`) and the improvement of
+    ``objective`` (mm/s^2) over each: ``improvement_vs_paper_family_percent`` (the fair one: K_o's rho4 line
+    under the same constraints) and ``improvement_vs_paper_K_o_percent`` (K_o as it is, whatever its W)."""
+    b = paper_baselines(problem)
+    return {"baselines": {k: v.to_json() for k, v in b.items()},
+            "improvement_vs_paper_family_percent": improvement_percent(objective, b["paper_family"]),
+            "improvement_vs_paper_K_o_percent": improvement_percent(objective, b["paper_K_o"])}
 
 
 def write_outputs(out: Path, res: dict) -> None:

@@ -26,6 +26,7 @@ from ..model import VehicleParams, wheelset_offsets
 from ..track import synthesize_track
 from ..track._resources import require_memory
 from ..track._synthesis import FADE_IN_M, SYNTH_BYTES_PER_SAMPLE, check_synthesis
+from ._codesign import baselines_json
 from ._report import md_table, save_json, write_csv
 
 VALIDATION_SEED0 = 10_000
@@ -193,6 +194,8 @@ def run_ensemble(track_class: TrackClass, p: VehicleParams | None = None, *, spa
                                   "iterations": single.stats.iterations},
            "paper_design": space.describe(space.x0()), "validation": val, "training": train_m,
            "seconds": time.time() - t0, "note": ENSEMBLE_NOTE}
+    res.update(baselines_json(ens_p, ens.objective))  # K_o and its family on the training set (#26)
+    res["seconds"] = time.time() - t0
     if out is not None:
         _ensemble_outputs(Path(out), res)
     return res

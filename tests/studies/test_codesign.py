@@ -28,6 +28,14 @@ def test_cli_json_contract(short_csv, tmp_path, capsys):
     assert isinstance(res["objective"], float)
     assert "W[short]" in res["constraints"] and res["constraints"]["W[short]"]["active"]
     assert res["per_track"]["short"]["W_J"] <= 1e-6
+    b = res["baselines"]  # #26: K_o as it is and K_o's family held to the same constraints
+    assert set(b) == {"paper_K_o", "paper_family"}
+    for k in ("paper_K_o", "paper_family"):
+        assert set(b[k]) >= {"rho4", "objective_mm_s2", "W_J", "feasible"} and set(b[k]["W_J"]) == {"short"}
+    assert b["paper_family"]["feasible"] and b["paper_family"]["W_J"]["short"] <= 1e-5
+    assert res["improvement_vs_paper_family_percent"] == pytest.approx(
+        100 * (1 - res["objective"] / b["paper_family"]["objective_mm_s2"]), rel=1e-12)
+    assert res["improvement_vs_paper_K_o_percent"] == pytest.approx(res["improvement_over_paper_pct"], rel=1e-12)
     for f in ("optimize.json", "checkpoint.json", "history.csv", "convergence.png"):
         assert (out / f).exists()
     ck = json.loads((out / "checkpoint.json").read_text())
