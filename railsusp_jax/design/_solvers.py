@@ -71,8 +71,7 @@ def _finish(problem, ev: Evaluator, rec: Recorder, x, *, solver, converged, mess
 
 
 class StallRule:
-    """The stopping rule's state over one run: a filter of (objective, max violation) pairs (a max violation
-    within FEASIBILITY_TOL counts as 0). An iterate improves where no earlier one is at least as good in both,
+    """The stopping rule's state over one run: a filter of (objective, max violation) pairs. An iterate improves where no earlier one is at least as good in both,
     that is where, against every filter entry (f_j, v_j), f < f_j - rtol |f_j| or v < v_j - vtol; the run
     has stalled after ``iterations`` iterates in a row without improvement (None: never). A rejected trial
     iterate (unstable loop) does not improve; an iterate equal to the one before (no step taken) is not
@@ -95,12 +94,11 @@ class StallRule:
         x = np.asarray(x, dtype=float)
         if self.points and np.array_equal(x, self.points[-1][2]):
             return False  # no step taken (trust-constr shrinking its trust region, updating its barrier): not counted
-        f, v_raw = float(objective), float(max(0.0, max_violation))
-        v = 0.0 if v_raw <= FEASIBILITY_TOL else v_raw
+        f, v = float(objective), float(max(0.0, max_violation))
         better = not rejected and np.isfinite(f) and all(f < fj - self.rtol * abs(fj) or v < vj - self.vtol
                                                          for fj, vj in self.filter)
         if not rejected:
-            self.points.append((f, v_raw, np.asarray(x, dtype=float).copy()))
+            self.points.append((f, v, x.copy()))
         if better:
             self.filter = [(fj, vj) for fj, vj in self.filter if not (f <= fj and v <= vj)] + [(f, v)]
             self.since = 0
@@ -109,13 +107,12 @@ class StallRule:
         return self.iterations is not None and self.since >= self.iterations
 
     def best(self):
-        """x of the best iterate: the least objective among the feasible ones (max violation within
-        FEASIBILITY_TOL; among those within rtol of it the least violation), else the least violation."""
-        ok = [p for p in self.points if p[1] <= FEASIBILITY_TOL]
+        """x of the best iterate: the least objective among those with a max violation within ``vtol`` (a
+        looser bound would prefer iterates that ride better by spending a little), else the least violation."""
+        ok = [p for p in self.points if p[1] <= self.vtol]
         if not ok:
             return min(self.points, key=lambda p: p[1])[2] if self.points else None
-        fmin = min(p[0] for p in ok)
-        return min((p for p in ok if p[0] <= fmin + self.rtol * abs(fmin)), key=lambda p: p[1])[2]
+        return min(ok, key=lambda p: p[0])[2]
 
     def message(self) -> str:
         return (f"stalled: neither the objective (by {self.rtol:g} relative) nor the max violation (by "

@@ -17,12 +17,13 @@ def test_stall_rule_counts_iterates_without_improvement():
     assert not s.update(x + 1, 9.0, 1e-2)  # lower objective
     assert not s.update(x + 2, 9.5, 1e-4)  # lower violation
     assert s.since == 0
-    assert not s.update(x + 3, 9.2, 5e-7)  # feasible within FEASIBILITY_TOL: lower objective than iterate 0
+    assert not s.update(x + 3, 9.2, 5e-10)  # lower objective than iterate 0, lower violation than 1 and 2
     # cycling at the optimum (changes below the tolerances) stalls after 3 iterates
     assert not s.update(x + 4, 9.2 - 1e-12, 0.0)
     assert not s.update(x + 5, 9.2 + 1e-12, 2e-11)
+    assert s.since == 2
     assert s.update(x + 6, 9.2, 1e-12)
-    np.testing.assert_array_equal(s.best(), x + 4)  # least objective among the feasible (ties: least violation)
+    np.testing.assert_array_equal(s.best(), x + 4)  # least objective among those within vtol
     # a rejected (unstable) trial point never improves
     s2 = StallRule(1, 1e-9, 1e-9)
     s2.update(x, 1.0, 0.0)
@@ -32,6 +33,11 @@ def test_stall_rule_counts_iterates_without_improvement():
     s3.update(x, 1.0, 0.5)
     s3.update(x + 1, 2.0, 0.1)
     assert not s3.update(x + 2, 3.0, 0.2) and s3.best()[0] == 1.0  # None: never stalls
+    # an iterate that rides better by spending a little (within FEASIBILITY_TOL, beyond vtol) is not the best
+    s4 = StallRule(3, 1e-9, 1e-9)
+    s4.update(x, 5.0, 0.0)
+    s4.update(x + 1, 4.9, 0.5 * FEASIBILITY_TOL)
+    assert s4.best()[0] == 0.0
 
 
 @pytest.mark.parametrize("bad", [0, -1, 2.5, True])
