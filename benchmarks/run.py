@@ -21,6 +21,8 @@ Rows
    warm cache, against one optimisation per grid point (row 3's times x 2500: extrapolated, not run).
 7. ``railsusp optimize --domain spectral --psd german-low --rms 1 --band 3:80``: the spectral optimisation's
    own time (``seconds``: compilation included) on a cold and a warm cache, and the whole command's.
+8. the #26 case: a 28 t car body at 40 m/s (``--config``), 3 km of German-low track (band 3-70 m, RMS 1.5 mm,
+   seed 2), eta 0.35, mu 0.1, ``optimize --vary rho``: cold and warm, iterations, result, the baselines.
 """
 
 from __future__ import annotations
@@ -211,6 +213,35 @@ def iteration_cost(repeat) -> dict:
             "value_and_grad_s": best(lambda: vg(jnp.asarray(x)), repeat * 3)}
 
 
+LIGHT_CAR = "[vehicle]\ncar_body_mass = 28000\nspeed = 40\n"
+
+
+def light_car_row(repeat) -> dict:
+    """Row 8: the #26 case, cold (a fresh cache folder) and warm (the cache the cold run left)."""
+    tmp = Path(tempfile.mkdtemp(prefix="railsusp-bench-28t-"))
+    try:
+        (tmp / "v28.toml").write_text(LIGHT_CAR)
+        track = tmp / "gl3k_s2.csv"
+        subprocess.run([sys.executable, "-m", "railsusp_jax.cli", "track", "synth", "--psd", "german-low", "--length",
+                        "3000", "--rms", "1.5", "--band", "3:70", "--seed", "2", "--out", str(track)], check=True,
+                       capture_output=True, env={**os.environ, "RAILSUSP_CACHE_DIR": str(tmp / "synth-cache")})
+        args = ["optimize", "--config", str(tmp / "v28.toml"), "--tracks", str(track), "--eta", "0.35", "--mu", "0.1",
+                "--vary", "rho", "--validate", "none", "--json", "--quiet"]
+        walls, _, cache = cold_runs(args, 1, "railsusp-bench-28t-cache-")
+        warm, o = cli(args, cache, repeat)
+        shutil.rmtree(cache, ignore_errors=True)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    b = o["baselines"]
+    return {"cli_cold_s": walls[0], "cli_warm_s": warm, "iterations": o["solver"]["iterations"],
+            "success": o["solver"]["success"], "message": o["solver"]["message"], "kkt_residual": o["kkt_residual"],
+            "objective": o["objective"], "paper_K_o_objective": b["paper_K_o"]["objective_mm_s2"],
+            "paper_K_o_W_J": b["paper_K_o"]["W_J"], "paper_family_objective": b["paper_family"]["objective_mm_s2"],
+            "paper_family_rho4": b["paper_family"]["rho4"],
+            "improvement_vs_paper_family_percent": o["improvement_vs_paper_family_percent"],
+            "improvement_vs_paper_K_o_percent": o["improvement_vs_paper_K_o_percent"]}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", default=str(HERE / "results.json"))
@@ -286,6 +317,8 @@ print(json.dumps({"optimize_s": t_opt, "import_s": t_import, "model_s": t_model,
             "speedup_vs_per_point_optimize_extrapolated": warm * n_pts / map_warm,
             "speedup_vs_per_point_scipy_fd_extrapolated": (npo["optimize_s"] + npo["import_s"]) * n_pts / map_warm}
         shutil.rmtree(map_cache, ignore_errors=True)
+        # 8. the #26 case (its own cache folders)
+        out["light_car_28t"] = light_car_row(R)
         # 4. electromechanical co-design
         if not args.skip_codesign:
             t_em, em = cli(EM_CODESIGN, cache)
@@ -323,6 +356,11 @@ print(json.dumps({"optimize_s": t_opt, "import_s": t_import, "model_s": t_model,
         e = out["em_codesign"]
         print(f"electromechanical co-design, 3 tracks: {e['cli_s_incl_compile']:.1f} s (compile included), "
               f"{e['iterations']} iterations, KKT {e['kkt_residual']:.1e}, feasible on every track: {e['feasible_every_track']}")
+    lc = out["light_car_28t"]
+    print(f"28 t / 40 m/s / 3 km: cold {lc['cli_cold_s']:.1f} s, warm {lc['cli_warm_s']:.1f} s, {lc['iterations']} "
+          f"iterations, success {lc['success']}, objective {lc['objective']:.4f}, "
+          f"{lc['improvement_vs_paper_family_percent']:+.2f} % vs K_o's family, "
+          f"{lc['improvement_vs_paper_K_o_percent']:+.2f} % vs K_o")
     for k, r in out["cli"].items():
         print(f"railsusp {k} --json: cold {r['cold_s']:.2f} s, warm {r['warm_s']:.2f} s")
     d, sp = out["design_map"], out["spectral"]
