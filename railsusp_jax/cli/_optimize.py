@@ -53,9 +53,13 @@ def add_parser(sub):
     e = o.add_argument_group("robust design over a track class (seeded synthetic realisations)")
     e.add_argument("--ensemble", default=None, metavar="PSD:realisations=N:length=L[:rms=MM:band=LMIN:LMAX]",
                    help="optimise over N realisations at once (e.g. german-low:realisations=16:length=2500; "
-                        "default rms 1 mm, band 3:80 m); replaces --tracks; writes ensemble.json, robustness.csv")
-    e.add_argument("--ensemble-constraint", default="all", metavar="all|quantile:Q",
-                   help="W <= 0 on every realisation (all), or on the Gaussian Q-quantile of W/(E+ + |E-|)")
+                        "default rms 1 mm, band 3:80 m); replaces --tracks; writes ensemble.json, robustness.csv, "
+                        "per_realisation.csv")
+    e.add_argument("--ensemble-constraint", default="all", metavar="all|quantile:Q[:beta=B]|gaussian:Q",
+                   help="W <= 0 on every realisation (all); on a share >= Q of the class with confidence 1 - B "
+                        "(quantile:Q, default B 0.05: W/(E+ + |E-|) <= 0 on all but r training realisations, r from "
+                        "the binomial bound; too few realisations are refused, naming the minimum: 59 for 0.95, "
+                        "299 for 0.99); or mean + z_Q sd of W/(E+ + |E-|) <= 0 (gaussian:Q, no guarantee)")
     e.add_argument("--validate-realisations", type=positive_int, default=64,
                    help="fresh realisations (never used in the optimisation) the designs are checked on")
     f = o.add_argument_group("spectral mode (expected ride and work ratio of a track PSD, no simulation)")
@@ -222,7 +226,26 @@ def ensemble_text(res: dict) -> str:
             f"({100 * e['self_powered_share']:.1f} %, worst W {e['worst_W_J']:+.2f} J), single-realisation optimum on "
             f"{s['self_powered']} ({100 * s['self_powered_share']:.1f} %, worst W {s['worst_W_J']:+.2f} J); ride cost "
             f"{e['ride_cost_over_single_pct']:+.2f} % over the single-realisation optimum\n"
-            f"note: {res['note']}\n")
+            + _chance_text(res) + f"note: {res['note']}\n")
+
+
+def _chance_text(res: dict) -> str:
+    """The chance constraint's lines: method and training count, the share check, K_o's family member."""
+    c, e = res.get("chance_constraint", {}), res["validation"]["ensemble"]
+    lines = []
+    if "allowed_violations" in c:
+        lines.append(f"chance constraint: Q {c['Q']:g} at confidence {c['confidence']:g} from {c['realisations']} "
+                     f"training realisations (may spend on {c['allowed_violations']}, spends on "
+                     f"{c['training_violations']}; rank correlation with K_o {c['rank_correlation_with_K_o']:.3f})")
+    if "meets_target" in e:
+        lines.append(f"share check: {e['self_powered']}/{e['realisations']} fresh, one-sided 99 % lower bound "
+                     f"{e['clopper_pearson_lower_99']:.3f}; Q {e['target_share']:g} needs >= {e['count_needed_at_1pct']}"
+                     f": {'met' if e['meets_target'] else 'NOT met'}")
+    fam = res.get("paper_family_at_delivered_share")
+    if fam:
+        lines.append(f"K_o's family at the same fresh share (rho4 = {fam['rho4']:.4g}, tuned on the fresh set): "
+                     f"y_ca {fam['mean_yca_mm_s2']:.4f} mm/s^2; ensemble {fam['ensemble_ride_vs_member_pct']:+.2f} %")
+    return "".join(s + "\n" for s in lines)
 
 
 def spectral_text(res: dict) -> str:

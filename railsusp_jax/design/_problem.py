@@ -50,6 +50,7 @@ from ..simulate import simulate
 from ..simulate._engines import require_covers_vehicle
 from ..track import Track
 from ._actuators import AbstractActuator, IdealActuator, Store
+from ._chance import DEFAULT_BETA, check_chance, smooth_order_statistic
 from ._space import DesignSpace
 
 ENERGY_SCALE_J = 10.0
@@ -58,17 +59,32 @@ ENERGY_QUANTILE_SCALE = 100.0
 
 
 def energy_quantile(spec: str) -> float | None:
-    """'all' -> None, 'quantile:Q' -> Q (0.5 <= Q < 1); anything else is refused naming the parameter."""
+    """'all' -> None, 'quantile:Q[:beta=B]' or 'gaussian:Q' -> Q (0.5 <= Q < 1); anything else is refused
+    naming the parameter."""
+    return parse_energy_constraint(spec)[1]
+
+
+def parse_energy_constraint(spec: str) -> tuple:
+    """(kind, Q, beta) of an energy constraint: 'all' -> ('all', None, None); 'quantile:Q[:beta=B]' ->
+    ('quantile', Q, B) (the order statistic of :mod:`._chance`, default B 0.05: Q holds with confidence
+    1 - B); 'gaussian:Q' -> ('gaussian', Q, None) (mean + z_Q sd of w, the estimate of #17: no guarantee)."""
     if spec == "all":
-        return None
-    kind, _, q = str(spec).partition(":")
+        return "all", None, None
+    kind, _, rest = str(spec).partition(":")
+    q, _, opt = rest.partition(":")
+    beta = DEFAULT_BETA if kind == "quantile" else None
     try:
-        ok = kind == "quantile" and 0.5 <= float(q) < 1.0
+        ok = kind in ("quantile", "gaussian") and 0.5 <= float(q) < 1.0
+        if ok and opt:
+            key, _, val = opt.partition("=")
+            ok = kind == "quantile" and key == "beta" and 0.0 < float(val) < 0.5
+            beta = float(val) if ok else beta
     except ValueError:
         ok = False
     if not ok:
-        raise ValueError(f"energy_constraint: {spec!r}: expected 'all' or 'quantile:Q' with 0.5 <= Q < 1")
-    return float(q)
+        raise ValueError(f"energy_constraint: {spec!r}: expected 'all', 'quantile:Q' or 'quantile:Q:beta=B' "
+                         "(0.5 <= Q < 1, 0 < B < 0.5) or 'gaussian:Q'")
+    return kind, float(q), beta
 
 
 def _normal_quantile(q: float) -> float:
@@ -282,9 +298,12 @@ class CoDesignProblem(AbstractProblem):
         limits: the constraint :class:`Limits`.
         smooth_width: softplus width (W) of |p| in the energies (None: exact).
         substeps: FOH substeps per track sample for the electromechanical loop.
-        energy_constraint: "all" (W <= budget on every track) or "quantile:Q": one constraint on the
-            Gaussian estimate of the Q-quantile of w = W / (E+ + |E-|) over the tracks,
-            mean(w) + z_Q std(w) <= 0 (budget 0, at least 3 tracks: realisations of one class).
+        energy_constraint: "all" (W <= budget on every track), "quantile:Q" or "quantile:Q:beta=B": one
+            constraint that w = W / (E+ + |E-|) <= 0 on a share >= Q of the track class with confidence
+            1 - B (default 0.95): the smoothed (r+1)-th largest w <= 0, r from the binomial bound of
+            :mod:`railsusp_jax.design._chance` (too few tracks for Q at that confidence are refused, naming
+            the minimum); or "gaussian:Q": mean(w) + z_Q std(w) <= 0 (the estimate of #17, no guarantee;
+            at least 3 tracks). Budget 0; the tracks are realisations of one class.
         batch_tracks: simulate tracks of one length and spacing as one vmapped batch (same values;
             one compiled simulation whatever the track count).
     """
@@ -333,8 +352,11 @@ class CoDesignProblem(AbstractProblem):
         if energy_quantile(self.energy_constraint) is not None:
             if self.budget != 0.0:
                 raise ValueError("budget: a quantile energy constraint needs the budget 0 (it bounds W / (E+ + |E-|))")
-            if len(self.tracks) < 3:
+            kind, q, beta = parse_energy_constraint(self.energy_constraint)
+            if kind == "gaussian" and len(self.tracks) < 3:
                 raise ValueError("energy_constraint: a quantile needs at least 3 tracks (realisations)")
+            if kind == "quantile":
+                check_chance(len(self.tracks), q, beta)
         if self.batch_tracks:
             t0 = self.tracks[0]
             for t in self.tracks:
@@ -345,6 +367,20 @@ class CoDesignProblem(AbstractProblem):
     @property
     def energy_quantile(self) -> float | None:
         return energy_quantile(self.energy_constraint)
+
+    @property
+    def allowed_violations(self) -> int | None:
+        """Training tracks a "quantile:Q" design may spend on (r of :mod:`._chance`); None otherwise."""
+        kind, q, beta = parse_energy_constraint(self.energy_constraint)
+        return check_chance(len(self.tracks), q, beta) if kind == "quantile" else None
+
+    def _quantile_constraint(self, w):
+        """The quantile constraint's value (units of w): the smoothed (r+1)-th largest w plus its margin,
+        or the Gaussian estimate mean(w) + z_Q std(w)."""
+        r = self.allowed_violations
+        if r is not None:
+            return smooth_order_statistic(w, r)
+        return jnp.mean(w) + _normal_quantile(self.energy_quantile) * jnp.std(w, ddof=1)
 
     @property
     def track_names(self) -> list[str]:
@@ -400,9 +436,8 @@ class CoDesignProblem(AbstractProblem):
         q = self.energy_quantile
         if q is None:
             cs = [(m["W"] - self.budget) / ENERGY_SCALE_J]
-        else:  # Gaussian estimate of the q-quantile of the level-free ratio over the realisations
-            w = m["W_norm"]
-            cs = [(jnp.mean(w) + _normal_quantile(q) * jnp.std(w, ddof=1))[None] * ENERGY_QUANTILE_SCALE]
+        else:
+            cs = [self._quantile_constraint(m["W_norm"])[None] * ENERGY_QUANTILE_SCALE]
         cs += [(pk("secondary_max", "secondary_ks") - L.secondary_stroke_m) / L.secondary_stroke_m,
                (pk("primary_max", "primary_ks") - L.primary_deflection_m) / L.primary_deflection_m]
         cs += self.actuator.constraints(m, L, pk)

@@ -21,11 +21,13 @@ import numpy as np
 
 from .._outdir import writes_folder
 from ..design import SLSQP, AbstractSolver, CoDesignProblem, IdealActuator, Limits, SpectralProblem, Store, optimize
-from ..design._problem import energy_quantile
+from ..design._chance import check_chance
+from ..design._problem import parse_energy_constraint
 from ..model import VehicleParams, wheelset_offsets
 from ..track import synthesize_track
 from ..track._resources import require_memory
 from ..track._synthesis import FADE_IN_M, SYNTH_BYTES_PER_SAMPLE, check_synthesis
+from ._chance_check import chance_block, family_member_at_count, per_realisation, per_realisation_rows, share_check
 from ._report import md_table, save_json, write_csv
 
 VALIDATION_SEED0 = 10_000
@@ -139,10 +141,30 @@ def _ensemble_outputs(out: Path, res: dict) -> None:
              v["mean_yca_mm_s2"], v["ride_cost_over_single_pct"]] for k, v in val.items()]
     write_csv(out / "robustness.csv", ["design", "self_powered", "realisations", "self_powered_pct", "worst_W_J",
                                        "mean_W_J", "mean_yca_mm_s2", "ride_cost_over_single_pct"], rows)
+    write_csv(out / "per_realisation.csv", ["set", "design", "seed", "W_J", "W_exact_J", "yca_mm_s2"],
+              per_realisation_rows(res))
     save_json(out / "ensemble.json", res)
 
 
-@writes_folder(entries=("ensemble.json", "robustness.csv"), what="ensemble design", finished="ensemble.json")
+def _chance_checks(res: dict, ens_p, val_p, designs: dict, train_seeds, fresh_seeds) -> None:
+    """Adds the chance block, the share checks on fresh realisations (one-sided 99 % Clopper-Pearson,
+    the 1 % binomial count for Q), K_o's family member at the ensemble design's fresh share, and the
+    per-realisation W and ride (training and validation) to the result."""
+    val, q = res["validation"], ens_p.energy_quantile
+    res["chance_constraint"] = chance_block(ens_p, designs["ensemble"], designs["paper_K_o"])
+    for k, v in val.items():
+        v.update(share_check(v["self_powered"], v["realisations"], q if k == "ensemble" else None))
+    e = val["ensemble"]
+    fam = family_member_at_count(val_p, e["self_powered"], SELF_POWERED_TOL_J)
+    if fam is not None:
+        fam["ensemble_ride_vs_member_pct"] = 100 * (e["mean_yca_mm_s2"] / fam["mean_yca_mm_s2"] - 1)
+    res["paper_family_at_delivered_share"] = fam
+    res["per_realisation"] = {
+        "training": {k: per_realisation(ens_p, x, train_seeds) for k, x in designs.items()},
+        "validation": {k: per_realisation(val_p, x, fresh_seeds) for k, x in designs.items()}}
+
+
+@writes_folder(entries=("ensemble.json", "robustness.csv", "per_realisation.csv"), what="ensemble design", finished="ensemble.json")
 def run_ensemble(track_class: TrackClass, p: VehicleParams | None = None, *, space="rho",
                  actuator: IdealActuator | None = None, store: Store | None = None, objective="yca",
                  limits: Limits | None = None, constraint: str = "all", validation: int = 64,
@@ -155,7 +177,9 @@ def run_ensemble(track_class: TrackClass, p: VehicleParams | None = None, *, spa
     else ``$RAILSUSP_MAX_MEMORY`` GB, else the machine's available memory)."""
     if validation < 1:
         raise ValueError(f"validation: at least 1 realisation, got {validation}")
-    energy_quantile(constraint)  # refuse a bad constraint before any work
+    kind, q, beta = parse_energy_constraint(constraint)  # refuse a bad constraint before any work
+    if kind == "quantile":
+        check_chance(track_class.realisations, q, beta)
     _require_fits(track_class, VehicleParams() if p is None else p, "track_class")
     _require_memory(track_class, validation, max_memory, "track_class")
     say, solver = progress or (lambda s: None), solver or SLSQP()
@@ -193,6 +217,9 @@ def run_ensemble(track_class: TrackClass, p: VehicleParams | None = None, *, spa
                                   "iterations": single.stats.iterations},
            "paper_design": space.describe(space.x0()), "validation": val, "training": train_m,
            "seconds": time.time() - t0, "note": ENSEMBLE_NOTE}
+    _chance_checks(res, ens_p, val_p, designs, range(len(train)),
+                   [VALIDATION_SEED0 + k for k in range(validation)])
+    res["seconds"] = time.time() - t0
     if out is not None:
         _ensemble_outputs(Path(out), res)
     return res

@@ -54,9 +54,10 @@ def test_ensemble_design_is_self_powered_on_every_training_realisation(params):
     assert "synthetic" in res["note"]
 
 
-def test_quantile_constraint_bounds_the_gaussian_quantile(params):
+def test_gaussian_quantile_constraint_bounds_the_gaussian_quantile(params):
+    """The estimate of #17 (spelt quantile:Q until #26, now gaussian:Q)."""
     tracks = TrackClass("german-low", 4, 150.0).training()
-    prob = CoDesignProblem(tuple(tracks), params, "rho", batch_tracks=True, energy_constraint="quantile:0.9")
+    prob = CoDesignProblem(tuple(tracks), params, "rho", batch_tracks=True, energy_constraint="gaussian:0.9")
     r = solve(prob, 0.35, 0.0)
     m = prob.compiled_measures(r.x)
     w = np.asarray(m["W_norm"])
@@ -107,3 +108,45 @@ def test_spectral_jacobian_matches_central_differences(spectral):
                 return float(np.asarray(spectral.compiled_vector(z))[k])
             study = fd_step_study(g, x[i], steps=(1e-3, 3e-4, 1e-4, 3e-5))
             assert best_fd_error(J[k, i], study, floor=1e-6 * abs(v[k]) + 1e-9) < 1e-5, (i, k, study, J[k, i])
+
+
+#: the issue's track class (#26): German low, 3 km, 1.5 mm RMS, band 3-70 m; default vehicle, eta 0.35,
+#: mu 0 (the CLI's defaults of the issue's command); training seeds 0..N-1, fresh seeds 10000..10127
+ISSUE26_CLASS = dict(psd="german-low", length_m=3000.0, rms_mm=1.5, band_m=(3.0, 70.0))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("q,n", [(0.95, 128), (0.99, 299)])
+def test_quantile_meets_its_share_on_128_fresh_realisations_beside_k_o_family(tmp_path, q, n):
+    """quantile:Q (order statistic, confidence 0.95, N training realisations) is self-powered on at least
+    the 1 % quantile of Bin(128, Q) of 128 fresh realisations, and rides within 1 % of (or better than) K_o's
+    family member (rho4 alone varied) tuned on those fresh realisations to the same share."""
+    import csv
+    import json
+
+    res = run_ensemble(TrackClass(realisations=n, **ISSUE26_CLASS), actuator=IdealActuator(eta=0.35),
+                       store=Store(mu=0.0), constraint=f"quantile:{q}", validation=128, out=tmp_path / "o")
+    e, c, fam = res["validation"]["ensemble"], res["chance_constraint"], res["paper_family_at_delivered_share"]
+    print(f"\nquantile:{q} N={n}: r={c['allowed_violations']}, training violations {c['training_violations']}, "
+          f"fresh {e['self_powered']}/128 (needs {e['count_needed_at_1pct']}, CP99 lower "
+          f"{e['clopper_pearson_lower_99']:.4f}), ride {e['mean_yca_mm_s2']:.4f} vs family {fam['mean_yca_mm_s2']:.4f} "
+          f"(rho4 {fam['rho4']:.5g}, {fam['self_powered']}/128): {fam['ensemble_ride_vs_member_pct']:+.3f} %, "
+          f"optimisation {res['solver']['seconds']:.0f} s, total {res['seconds']:.0f} s, rank corr "
+          f"{c['rank_correlation_with_K_o']:.3f}")
+    assert c["training_violations"] <= c["allowed_violations"]
+    assert e["count_needed_at_1pct"] == scipy_binom_ppf(0.01, 128, q)
+    assert e["self_powered"] >= e["count_needed_at_1pct"]
+    assert fam["self_powered"] == e["self_powered"]
+    assert fam["ensemble_ride_vs_member_pct"] <= 1.0
+    saved = json.loads((tmp_path / "o" / "ensemble.json").read_text())
+    v = saved["per_realisation"]["validation"]["ensemble"]
+    assert v["seed"] == list(range(10_000, 10_128)) and sum(W <= 1e-5 for W in v["W_J"]) == e["self_powered"]
+    assert np.mean(v["yca_mm_s2"]) == pytest.approx(e["mean_yca_mm_s2"], rel=1e-12)
+    rows = list(csv.DictReader((tmp_path / "o" / "per_realisation.csv").open()))
+    assert len(rows) == 3 * (n + 128)
+
+
+def scipy_binom_ppf(alpha, n, p):
+    import scipy.stats
+
+    return int(scipy.stats.binom.ppf(alpha, n, p))

@@ -1,0 +1,116 @@
+"""Checks of an ensemble design's chance constraint on fresh realisations (issue #26).
+
+- the delivered share with its one-sided 99 % Clopper-Pearson lower bound, and whether the count of
+  self-powered fresh realisations reaches the 1 % quantile of Bin(n, Q) (Q not rejected at 1 %);
+- the member of K_o's family (K_o's weights, rho4 alone varied) with the same share on the same fresh
+  realisations, tuned on them (1-D root search on ln rho4 of the c-th smallest W): the ride a design
+  of the paper's family would need to deliver that share, an in-sample reference;
+- per-realisation W (J) and ride y_ca (mm/s^2) of every design on the training and fresh sets.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.optimize
+import scipy.stats
+
+from ..design._chance import binomial_quantile, clopper_pearson_lower, min_realisations
+from ..design._problem import parse_energy_constraint
+
+#: confidence of the one-sided Clopper-Pearson bound and of the share check on fresh realisations
+CHECK_CONFIDENCE = 0.99
+
+
+def share_check(self_powered: int, n: int, q: float | None) -> dict:
+    """The share's one-sided 99 % Clopper-Pearson lower bound and, for a target share q, the least count
+    that does not reject q at 1 % (the 1 % quantile of Bin(n, q)) and whether the count reaches it."""
+    out = {"clopper_pearson_lower_99": clopper_pearson_lower(self_powered, n, CHECK_CONFIDENCE)}
+    if q is not None:
+        need = binomial_quantile(1.0 - CHECK_CONFIDENCE, n, q)
+        out.update({"target_share": q, "count_needed_at_1pct": need, "meets_target": bool(self_powered >= need)})
+    return out
+
+
+def _kth_smallest_W(problem, x, k: int, tol_J: float) -> tuple:
+    m = problem.compiled_measures(x)
+    W = np.sort(np.asarray(m["W"]))
+    return float(W[k - 1] - tol_J), float(np.mean(np.asarray(m["yca"])) * 1e3), W
+
+
+def family_member_at_count(problem, count: int, tol_J: float) -> dict | None:
+    """K_o's family member (rho4 alone varied from K_o) self-powered on exactly ``count`` of the
+    problem's tracks at the least rho4 that reaches it: the root in ln rho4 of the count-th smallest
+    W - tol_J (brentq over the rho4 bounds). None without rho4 in the space or with count 0."""
+    space = problem.space
+    if "rho4" not in space.names or count < 1:
+        return None
+    i = space.names.index("rho4")
+    x0 = np.asarray(space.x0(), dtype=float)
+    lo_b, hi_b = (float(b[i]) for b in space.log_bounds())
+
+    def at(d):
+        x = x0.copy()
+        x[i] = d
+        return x
+
+    seen = {}
+
+    def f(d):
+        if d not in seen:
+            seen[d] = _kth_smallest_W(problem, at(d), count, tol_J)[0]
+        return seen[d]
+
+    lo, hi = max(lo_b, x0[i] - 0.5), min(hi_b, x0[i] + 0.5)
+    while f(lo) <= 0 and lo > lo_b:
+        lo = max(lo_b, lo - 1.0)
+    while f(hi) > 0 and hi < hi_b:
+        hi = min(hi_b, hi + 1.0)
+    if f(lo) <= 0 or f(hi) > 0:
+        return None
+    d = scipy.optimize.brentq(f, lo, hi, xtol=1e-10, rtol=1e-12)
+    _, ride, W = _kth_smallest_W(problem, at(d), count, tol_J)
+    for _ in range(20):  # brentq's end may sit a hair on the spending side
+        if int(np.sum(W <= tol_J)) >= count:
+            break
+        d += 1e-9
+        _, ride, W = _kth_smallest_W(problem, at(d), count, tol_J)
+    return {"rho4": float(np.exp(d)), "self_powered": int(np.sum(W <= tol_J)), "realisations": int(W.size),
+            "mean_yca_mm_s2": ride}
+
+
+def per_realisation(problem, x, seeds) -> dict:
+    """Seeds, W (J, smoothed as in the constraint), exact W (J) and y_ca (mm/s^2) on every track."""
+    m = problem.compiled_measures(x)
+    return {"seed": [int(s) for s in seeds], "W_J": np.asarray(m["W"]).tolist(),
+            "W_exact_J": np.asarray(m["W_exact"]).tolist(), "yca_mm_s2": (np.asarray(m["yca"]) * 1e3).tolist(),
+            "W_ratio": np.asarray(m["W_norm"]).tolist()}
+
+
+def chance_block(problem, x, x_paper) -> dict:
+    """The chance constraint's method, Q, beta, realisations, allowed and actual training violations, and
+    the Spearman rank correlation of the training realisations' w between K_o and the design (near 1: the
+    draws keep their order, the support-rank-1 condition of the guarantee)."""
+    kind, q, beta = parse_energy_constraint(problem.energy_constraint)
+    if kind == "all":
+        return {"method": "scenario: W <= 0 on every training realisation", "realisations": len(problem.tracks)}
+    w = np.asarray(problem.compiled_measures(x)["W_norm"])
+    w0 = np.asarray(problem.compiled_measures(x_paper)["W_norm"])
+    out = {"Q": q, "realisations": len(problem.tracks), "training_violations": int(np.sum(w > 0)),
+           "rank_correlation_with_K_o": float(scipy.stats.spearmanr(w, w0).statistic)}
+    if kind == "gaussian":
+        return {"method": "gaussian: mean + z_Q sd of W/(E+ + |E-|) <= 0 (no guarantee)", **out}
+    return {"method": "order statistic: W/(E+ + |E-|) <= 0 on all but r training realisations, "
+                      "r the largest with P(Bin(N, 1 - Q) <= r) <= beta (sampling-and-discarding bound, "
+                      "support rank 1)",
+            "beta": beta, "confidence": 1.0 - beta, "allowed_violations": problem.allowed_violations,
+            "min_realisations": min_realisations(q, beta), **out}
+
+
+def per_realisation_rows(res: dict) -> list:
+    """CSV rows (set, design, seed, W_J, W_exact_J, yca_mm_s2) of the per-realisation block."""
+    rows = []
+    for which, designs in res["per_realisation"].items():
+        for design, d in designs.items():
+            rows += [[which, design, s, W, We, y] for s, W, We, y in
+                     zip(d["seed"], d["W_J"], d["W_exact_J"], d["yca_mm_s2"])]
+    return rows
