@@ -78,23 +78,22 @@ def family_member_at_count(problem, count: int, tol_J: float) -> dict | None:
             "mean_yca_mm_s2": ride}
 
 
-def per_realisation(problem, x, seeds) -> dict:
-    """Seeds, W (J, smoothed as in the constraint), exact W (J) and y_ca (mm/s^2) on every track."""
-    m = problem.compiled_measures(x)
+def per_realisation(m: dict, seeds) -> dict:
+    """Seeds, W (J, smoothed as in the constraint), exact W (J), y_ca (mm/s^2) and W / (E+ + |E-|) on every
+    track, from a batched problem's measures ``m``."""
     return {"seed": [int(s) for s in seeds], "W_J": np.asarray(m["W"]).tolist(),
             "W_exact_J": np.asarray(m["W_exact"]).tolist(), "yca_mm_s2": (np.asarray(m["yca"]) * 1e3).tolist(),
             "W_ratio": np.asarray(m["W_norm"]).tolist()}
 
 
-def chance_block(problem, x, x_paper) -> dict:
+def chance_block(problem, w, w_paper) -> dict:
     """The chance constraint's method, Q, beta, realisations, allowed and actual training violations, and
-    the Spearman rank correlation of the training realisations' w between K_o and the design (near 1: the
-    draws keep their order, the support-rank-1 condition of the guarantee)."""
+    the Spearman rank correlation of the training realisations' w = W / (E+ + |E-|) between K_o (``w_paper``)
+    and the design (``w``) (near 1: the draws keep their order, the support-rank-1 condition of the guarantee)."""
     kind, q, beta = parse_energy_constraint(problem.energy_constraint)
     if kind == "all":
         return {"method": "scenario: W <= 0 on every training realisation", "realisations": len(problem.tracks)}
-    w = np.asarray(problem.compiled_measures(x)["W_norm"])
-    w0 = np.asarray(problem.compiled_measures(x_paper)["W_norm"])
+    w, w0 = np.asarray(w), np.asarray(w_paper)
     out = {"Q": q, "realisations": len(problem.tracks), "training_violations": int(np.sum(w > 0)),
            "rank_correlation_with_K_o": float(scipy.stats.spearmanr(w, w0).statistic)}
     if kind == "gaussian":

@@ -146,12 +146,13 @@ def _ensemble_outputs(out: Path, res: dict) -> None:
     save_json(out / "ensemble.json", res)
 
 
-def _chance_checks(res: dict, ens_p, val_p, designs: dict, train_seeds, fresh_seeds) -> None:
+def _chance_checks(res: dict, ens_p, val_p, measures: dict, seeds: dict) -> None:
     """Adds the chance block, the share checks on fresh realisations (one-sided 99 % Clopper-Pearson,
     the 1 % binomial count for Q), K_o's family member at the ensemble design's fresh share, and the
     per-realisation W and ride (training and validation) to the result."""
     val, q = res["validation"], ens_p.energy_quantile
-    res["chance_constraint"] = chance_block(ens_p, designs["ensemble"], designs["paper_K_o"])
+    res["chance_constraint"] = chance_block(ens_p, measures["training"]["ensemble"]["W_norm"],
+                                            measures["training"]["paper_K_o"]["W_norm"])
     for k, v in val.items():
         v.update(share_check(v["self_powered"], v["realisations"], q if k == "ensemble" else None))
     e = val["ensemble"]
@@ -159,9 +160,8 @@ def _chance_checks(res: dict, ens_p, val_p, designs: dict, train_seeds, fresh_se
     if fam is not None:
         fam["ensemble_ride_vs_member_pct"] = 100 * (e["mean_yca_mm_s2"] / fam["mean_yca_mm_s2"] - 1)
     res["paper_family_at_delivered_share"] = fam
-    res["per_realisation"] = {
-        "training": {k: per_realisation(ens_p, x, train_seeds) for k, x in designs.items()},
-        "validation": {k: per_realisation(val_p, x, fresh_seeds) for k, x in designs.items()}}
+    res["per_realisation"] = {which: {k: per_realisation(m, seeds[which]) for k, m in ms.items()}
+                              for which, ms in measures.items()}
 
 
 @writes_folder(entries=("ensemble.json", "robustness.csv", "per_realisation.csv"), what="ensemble design", finished="ensemble.json")
@@ -204,8 +204,10 @@ def run_ensemble(track_class: TrackClass, p: VehicleParams | None = None, *, spa
         f"{validation} fresh realisations")
     space = ens_p.space
     designs = {"ensemble": ens.x, "single_realisation": single.x, "paper_K_o": space.x0()}
-    val = {k: _stats(val_p.compiled_measures(x), fresh) for k, x in designs.items()}
-    train_m = {k: _stats(ens_p.compiled_measures(x), train) for k, x in designs.items()}
+    measures = {"training": {k: ens_p.compiled_measures(x) for k, x in designs.items()},
+                "validation": {k: val_p.compiled_measures(x) for k, x in designs.items()}}
+    val = {k: _stats(m, fresh) for k, m in measures["validation"].items()}
+    train_m = {k: _stats(m, train) for k, m in measures["training"].items()}
     for k in val:
         val[k]["ride_cost_over_single_pct"] = 100 * (val[k]["mean_yca_mm_s2"] / val["single_realisation"]["mean_yca_mm_s2"] - 1)
     res = {"track_class": track_class.to_dict(), "energy_constraint": constraint, "eta": ens_p.eta,
@@ -217,8 +219,8 @@ def run_ensemble(track_class: TrackClass, p: VehicleParams | None = None, *, spa
                                   "iterations": single.stats.iterations},
            "paper_design": space.describe(space.x0()), "validation": val, "training": train_m,
            "seconds": time.time() - t0, "note": ENSEMBLE_NOTE}
-    _chance_checks(res, ens_p, val_p, designs, range(len(train)),
-                   [VALIDATION_SEED0 + k for k in range(validation)])
+    _chance_checks(res, ens_p, val_p, measures, {"training": range(len(train)),
+                                                 "validation": [VALIDATION_SEED0 + k for k in range(validation)]})
     res["seconds"] = time.time() - t0
     if out is not None:
         _ensemble_outputs(Path(out), res)

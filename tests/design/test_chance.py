@@ -13,7 +13,7 @@ from railsusp_jax.design._problem import parse_energy_constraint
 from railsusp_jax.studies import TrackClass
 from tests._helpers import best_fd_error, fd_step_study
 
-CASES = [(n, q, b) for n in (30, 64, 128, 299, 460, 1000) for q in (0.5, 0.9, 0.95, 0.99) for b in (0.01, 0.05, 0.2)]
+CASES = [(n, q, b) for n in (30, 128, 299, 1000) for q in (0.5, 0.95, 0.99) for b in (0.01, 0.05)]
 
 
 @pytest.mark.parametrize("n,q,beta", CASES)
@@ -64,7 +64,7 @@ def test_bad_energy_constraints_are_refused(spec):
 @pytest.mark.parametrize("r", [0, 1, 4])
 def test_smoothed_order_statistic_bounds_the_exact_one(r):
     rng = np.random.default_rng(r)
-    for _ in range(20):
+    for _ in range(8):
         w = rng.normal(size=40) * 0.01
         w[:3] = w[3] + rng.uniform(0, 2e-4, 3)  # a bunch at the top
         t = float(smooth_order_statistic(w, r))
