@@ -5,10 +5,13 @@ A track class is a PSD with a wavelength band, an RMS level and a length; its re
 seeded Gaussian tracks of :func:`railsusp_jax.track.synthesize_track` (seeds 0..N-1 for training,
 ``VALIDATION_SEED0`` + k for validation: never the same). The ensemble design minimises the mean
 ride over the N training realisations (simulated as one vmapped batch) subject to the energy
-constraint on every realisation (``all``) or on a Gaussian quantile of the level-free ratio
-W / (E+ + |E-|) (``quantile:Q``); it is then checked on fresh realisations beside the optimum on
-a single realisation and the paper's K_o: the share that stays self-powered, the worst and mean W,
-and the ride.
+constraint on every realisation (``all``), on a share >= Q of the class with confidence 1 - beta
+(``quantile:Q``: the level-free ratio W / (E+ + |E-|) <= 0 on all but r training realisations, r from the
+binomial bound of :mod:`railsusp_jax.design._chance`) or on the Gaussian estimate of #17 (``gaussian:Q``);
+it is then checked on fresh realisations beside the optimum on a single realisation and the paper's K_o:
+the share that stays self-powered (with its one-sided 99 % Clopper-Pearson bound and the 1 % binomial
+count for Q), the worst and mean W, the ride, K_o's family member with the same fresh share, and every
+realisation's W and ride (docs/chance_constraints.md).
 """
 
 from __future__ import annotations
