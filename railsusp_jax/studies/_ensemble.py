@@ -5,10 +5,13 @@ A track class is a PSD with a wavelength band, an RMS level and a length; its re
 seeded Gaussian tracks of :func:`railsusp_jax.track.synthesize_track` (seeds 0..N-1 for training,
 ``VALIDATION_SEED0`` + k for validation: never the same). The ensemble design minimises the mean
 ride over the N training realisations (simulated as one vmapped batch) subject to the energy
-constraint on every realisation (``all``) or on a Gaussian quantile of the level-free ratio
-W / (E+ + |E-|) (``quantile:Q``); it is then checked on fresh realisations beside the optimum on
-a single realisation and the paper's K_o: the share that stays self-powered, the worst and mean W,
-and the ride.
+constraint on every realisation (``all``), on a share >= Q of the class with confidence 1 - beta
+(``quantile:Q``: the level-free ratio W / (E+ + |E-|) <= 0 on all but r training realisations, r from the
+binomial bound of :mod:`railsusp_jax.design._chance`) or on the Gaussian estimate of #17 (``gaussian:Q``);
+it is then checked on fresh realisations beside the optimum on a single realisation and the paper's K_o:
+the share that stays self-powered (with its one-sided 99 % Clopper-Pearson bound and the 1 % binomial
+count for Q), the worst and mean W, the ride, K_o's family member with the same fresh share, and every
+realisation's W and ride (docs/chance_constraints.md).
 """
 
 from __future__ import annotations
@@ -21,12 +24,14 @@ import numpy as np
 
 from .._outdir import writes_folder
 from ..design import SLSQP, AbstractSolver, CoDesignProblem, IdealActuator, Limits, SpectralProblem, Store, optimize
-from ..design._problem import energy_quantile
+from ..design._chance import check_chance
+from ..design._problem import parse_energy_constraint
 from ..model import VehicleParams, wheelset_offsets
 from ..track import synthesize_track
 from ..track._resources import require_memory
 from ..track._synthesis import FADE_IN_M, SYNTH_BYTES_PER_SAMPLE, check_synthesis
 from ._codesign import baselines_json
+from ._chance_check import chance_block, family_member_at_count, per_realisation, per_realisation_rows, share_check
 from ._report import md_table, save_json, write_csv
 
 VALIDATION_SEED0 = 10_000
@@ -140,10 +145,30 @@ def _ensemble_outputs(out: Path, res: dict) -> None:
              v["mean_yca_mm_s2"], v["ride_cost_over_single_pct"]] for k, v in val.items()]
     write_csv(out / "robustness.csv", ["design", "self_powered", "realisations", "self_powered_pct", "worst_W_J",
                                        "mean_W_J", "mean_yca_mm_s2", "ride_cost_over_single_pct"], rows)
+    write_csv(out / "per_realisation.csv", ["set", "design", "seed", "W_J", "W_exact_J", "yca_mm_s2"],
+              per_realisation_rows(res))
     save_json(out / "ensemble.json", res)
 
 
-@writes_folder(entries=("ensemble.json", "robustness.csv"), what="ensemble design", finished="ensemble.json")
+def _chance_checks(res: dict, ens_p, val_p, measures: dict, seeds: dict) -> None:
+    """Adds the chance block, the share checks on fresh realisations (one-sided 99 % Clopper-Pearson,
+    the 1 % binomial count for Q), K_o's family member at the ensemble design's fresh share, and the
+    per-realisation W and ride (training and validation) to the result."""
+    val, q = res["validation"], ens_p.energy_quantile
+    res["chance_constraint"] = chance_block(ens_p, measures["training"]["ensemble"]["W_norm"],
+                                            measures["training"]["paper_K_o"]["W_norm"])
+    for k, v in val.items():
+        v.update(share_check(v["self_powered"], v["realisations"], q if k == "ensemble" else None))
+    e = val["ensemble"]
+    fam = family_member_at_count(val_p, e["self_powered"], SELF_POWERED_TOL_J)
+    if fam is not None:
+        fam["ensemble_ride_vs_member_pct"] = 100 * (e["mean_yca_mm_s2"] / fam["mean_yca_mm_s2"] - 1)
+    res["paper_family_at_delivered_share"] = fam
+    res["per_realisation"] = {which: {k: per_realisation(m, seeds[which]) for k, m in ms.items()}
+                              for which, ms in measures.items()}
+
+
+@writes_folder(entries=("ensemble.json", "robustness.csv", "per_realisation.csv"), what="ensemble design", finished="ensemble.json")
 def run_ensemble(track_class: TrackClass, p: VehicleParams | None = None, *, space="rho",
                  actuator: IdealActuator | None = None, store: Store | None = None, objective="yca",
                  limits: Limits | None = None, constraint: str = "all", validation: int = 64,
@@ -156,7 +181,9 @@ def run_ensemble(track_class: TrackClass, p: VehicleParams | None = None, *, spa
     else ``$RAILSUSP_MAX_MEMORY`` GB, else the machine's available memory)."""
     if validation < 1:
         raise ValueError(f"validation: at least 1 realisation, got {validation}")
-    energy_quantile(constraint)  # refuse a bad constraint before any work
+    kind, q, beta = parse_energy_constraint(constraint)  # refuse a bad constraint before any work
+    if kind == "quantile":
+        check_chance(track_class.realisations, q, beta)
     _require_fits(track_class, VehicleParams() if p is None else p, "track_class")
     _require_memory(track_class, validation, max_memory, "track_class")
     say, solver = progress or (lambda s: None), solver or SLSQP()
@@ -181,8 +208,10 @@ def run_ensemble(track_class: TrackClass, p: VehicleParams | None = None, *, spa
         f"{validation} fresh realisations")
     space = ens_p.space
     designs = {"ensemble": ens.x, "single_realisation": single.x, "paper_K_o": space.x0()}
-    val = {k: _stats(val_p.compiled_measures(x), fresh) for k, x in designs.items()}
-    train_m = {k: _stats(ens_p.compiled_measures(x), train) for k, x in designs.items()}
+    measures = {"training": {k: ens_p.compiled_measures(x) for k, x in designs.items()},
+                "validation": {k: val_p.compiled_measures(x) for k, x in designs.items()}}
+    val = {k: _stats(m, fresh) for k, m in measures["validation"].items()}
+    train_m = {k: _stats(m, train) for k, m in measures["training"].items()}
     for k in val:
         val[k]["ride_cost_over_single_pct"] = 100 * (val[k]["mean_yca_mm_s2"] / val["single_realisation"]["mean_yca_mm_s2"] - 1)
     res = {"track_class": track_class.to_dict(), "energy_constraint": constraint, "eta": ens_p.eta,
@@ -195,6 +224,8 @@ def run_ensemble(track_class: TrackClass, p: VehicleParams | None = None, *, spa
            "paper_design": space.describe(space.x0()), "validation": val, "training": train_m,
            "seconds": time.time() - t0, "note": ENSEMBLE_NOTE}
     res.update(baselines_json(ens_p, ens.objective))  # K_o and its family on the training set (#26)
+    _chance_checks(res, ens_p, val_p, measures, {"training": range(len(train)),
+                                                 "validation": [VALIDATION_SEED0 + k for k in range(validation)]})
     res["seconds"] = time.time() - t0
     if out is not None:
         _ensemble_outputs(Path(out), res)
