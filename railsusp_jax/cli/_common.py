@@ -200,3 +200,110 @@ def track_meta(track) -> dict:
             "a synthetic track" + (f" read from {track.source}" if track.source else "")
             + ", not one of the bundled stand-ins; compare ratios and trends, not absolute values")
     return meta
+
+
+# ---- the inputs echo: every JSON output says what produced it (docs/outputs.md) -------------------------
+
+#: the JSON key of the echo
+INPUTS_KEY = "inputs"
+#: the gain's sign convention and its state and input order (docs/outputs.md)
+GAIN_CONVENTION = ("u = -K x (python-control's sign; the paper prints u = K x for MATLAB's K), u = [U_1, U_2] "
+                   "(N, front and rear secondary lateral actuator forces), x = [q, qdot] with q as in eq (9)")
+
+
+def _units(info: dict) -> dict:
+    return {k: v[1] for k, v in info.items()}
+
+
+def tool_echo() -> dict:
+    """{"name", "version"} of the package that wrote the output."""
+    from .. import __version__
+
+    return {"name": "railsusp_jax", "version": __version__}
+
+
+def gain_echo(p: VehicleParams, rho) -> dict:
+    """The LQR gain of eqs (10)-(13) for the vehicle ``p`` and weights ``rho`` (None: K_o): the 2 x 34 matrix
+    (N/m, N/rad on the displacements, N s/m, N s/rad on the rates), its convention and state order."""
+    import numpy as np
+
+    from ..control import lqr_design_checked
+    from ..model import DOF_NAMES
+
+    sol, _ = lqr_design_checked(p, K_O_RHO if rho is None else tuple(rho))
+    return {"matrix": np.asarray(sol.K, dtype=float).tolist(), "convention": GAIN_CONVENTION,
+            "inputs": ["U_1", "U_2"], "states": [*DOF_NAMES, *(f"{n}_dot" for n in DOF_NAMES)],
+            "units": "N/m (y), N/rad (psi, theta) on the displacements; N s/m, N s/rad on the rates"}
+
+
+def track_echo(track) -> dict:
+    """Provenance of a track as used: name, ``loaded_from`` (a path, ``bundled:NAME`` or None), length (m),
+    samples, spacing (m), the sha256 of its samples (distance and lateral in m, float64 little-endian), the
+    sha256 of its file where it was read from one, and its ``# key: value`` provenance."""
+    import hashlib
+    from pathlib import Path
+
+    import numpy as np
+
+    n = track.n_samples
+    h = hashlib.sha256()
+    for a in (track.distance, track.lateral):
+        h.update(np.ascontiguousarray(np.asarray(a, dtype="<f8")[:n]).tobytes())
+    out = {"name": track.name, "loaded_from": track.source, "length_m": float(track.length), "samples": n,
+           "spacing_m": float(track.spacing), "data_sha256": h.hexdigest(), "synthetic": track.synthetic,
+           "provenance": dict(track.provenance)}
+    src = track.source
+    if src and not track.bundled and Path(src).is_file():
+        out["file_sha256"] = hashlib.sha256(Path(src).read_bytes()).hexdigest()
+    return out
+
+
+def options_echo(args) -> dict:
+    """The command line as parsed: every option's value (argparse names; JSON-ready values only)."""
+    def ok(v):
+        return v is None or isinstance(v, (bool, int, float, str)) or (
+            isinstance(v, (list, tuple)) and all(ok(x) for x in v))
+
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in sorted(vars(args).items())
+            if not k.startswith("_") and k != "func" and ok(v)}
+
+
+def inputs_echo(args, *, p: VehicleParams | None = None, act=None, rho=False, tracks=(), eta=None, mu=None,
+                **more) -> dict:
+    """The ``"inputs"`` block of a command's JSON: the vehicle (SI, Table V field names; ``units`` says each
+    unit), the actuator (Table VI fields, or the ideal actuator's name), the LQR weights rho1..rho4 and
+    their gain K (``rho=None``: K_o; ``rho=False``: the command has no gain), eta and mu (eq 14), the
+    tracks' provenance (:func:`track_echo`), the ``--config`` file and the tool; ``more``: the command's
+    own inputs (JSON-ready)."""
+    out: dict = {}
+    units: dict = {}
+    if p is not None:
+        from ..model._params import PARAM_INFO
+
+        out["vehicle"] = p.to_dict()
+        units["vehicle"] = _units(PARAM_INFO)
+    if act is not None:
+        if isinstance(act, ActuatorParams):
+            from ..model._actuator_params import ACTUATOR_INFO
+
+            out["actuator"] = {"model": "electromechanical", **act.to_dict(), "c_eq": float(act.c_eq)}
+            units["actuator"] = {**_units(ACTUATOR_INFO), "c_eq": "N s/m"}
+        else:
+            out["actuator"] = {"model": str(act)}
+    if rho is not False:
+        from ..model._config import RHO_INFO
+
+        r = K_O_RHO if rho is None else tuple(float(v) for v in rho)
+        out["weights"] = dict(zip(RHO_INFO, map(float, r)))
+        units["weights"] = {k: u for k, (u, _) in RHO_INFO.items()}
+        out["K"] = gain_echo(p if p is not None else VehicleParams(), r)
+    if eta is not None or mu is not None:
+        out["energy"] = {"eta": eta, "mu": mu}
+    if tracks:
+        out["tracks"] = [track_echo(t) for t in tracks]
+    out.update(more)
+    out["config"] = getattr(args, "config", None)
+    out["options"] = options_echo(args)
+    out["units"] = units
+    out["tool"] = tool_echo()
+    return out

@@ -7,8 +7,8 @@ from ..model import ActuatorParams
 from ..metrics import comfort_indices
 from ..studies import case_json, run_case
 from ..track import resolve_track
-from ._common import (actuator, emit, energy_parent, finite, json_parent, positive, positive_int, track_meta,
-                      vehicle, vehicle_parent, weights_parent)
+from ._common import (INPUTS_KEY, actuator, emit, energy_parent, finite, inputs_echo, json_parent, positive,
+                      positive_int, track_meta, vehicle, vehicle_parent, weights_parent)
 
 
 def add_parser(sub):
@@ -33,6 +33,10 @@ def add_parser(sub):
     s.add_argument("--current-limit", type=positive, default=None, help="motor current limit (A), nonlinear option")
     s.add_argument("--substeps", type=positive_int, default=None,
                    help="refine the 0.25 m track grid (default 1 ideal, 4 electromechanical)")
+    s.add_argument("--out", default=None, help="folder for simulate.json, time_histories.csv and psd.csv (SI, the "
+                   "unit ends each column name: docs/outputs.md)")
+    s.add_argument("--force", action="store_true",
+                   help="replace an earlier export in --out (only once the new one is written)")
     s.set_defaults(func=run)
 
 
@@ -79,13 +83,22 @@ def run(args) -> int:
         raise ValueError("--actuator electromechanical needs --controller lqr, switching or guarded")
     if not em and (args.voltage_limit is not None or args.current_limit is not None):
         raise ValueError("--voltage-limit/--current-limit need --actuator electromechanical")
+    act = (actuator(args) or ActuatorParams()) if em else None
     res = run_case(track, p, controller=CONTROLLERS[args.controller](), engine=args.engine, rho=args.rho,
-                   eta=args.eta, mu=args.mu, act=(actuator(args) or ActuatorParams()) if em else None,
+                   eta=args.eta, mu=args.mu, act=act,
                    substeps=args.substeps,
                    voltage_limit=args.voltage_limit, current_limit=args.current_limit, switching=sw)
     out = case_json(res)
     out["track"] = track_meta(track)
     if not res.controller.switching and not em and res.sim is not None:
         out["comfort"] = comfort_indices(res.sim)
+    gain = args.controller != "passive"
+    out[INPUTS_KEY] = inputs_echo(args, p=p, act=act if em else ("ideal" if gain else "passive"),
+                                  rho=args.rho if gain else False, tracks=[track],
+                                  eta=args.eta if gain else None, mu=args.mu if gain else None)
+    if args.out is not None:
+        from ._export import export
+
+        export(args, res, out)
     emit(out, args.json, _text(out, args, track, p))
     return 0
