@@ -110,6 +110,12 @@ def weights_parent() -> argparse.ArgumentParser:
     return ap
 
 
+#: the default wavelength band (m) of every spectral entry point of the command line (``spectral``, ``optimize
+#: --domain spectral``, ``track synth``): the band in which ``spectral``'s ride is checked against simulations on
+#: the tracks ``track synth`` makes (docs/outputs.md, "Wavelength band")
+SPECTRAL_BAND_M = (3.0, 70.0)
+
+
 def parse_band(s: str) -> tuple[float, float]:
     try:
         a, b = (float(x) for x in s.split(":"))

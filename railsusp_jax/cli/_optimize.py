@@ -3,16 +3,20 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from ..design import (SLSQP, AugmentedLagrangian, CoDesignProblem, DesignSpace, ElectromechanicalActuator,
                       Eq17Actuator, IdealActuator, OptimizationError, SpectralProblem, Store, TrustConstr)
+from ..model import ActuatorParams, dump_config
 from ..studies import run_codesign, run_design_map, run_ensemble, run_spectral_design
 from ..studies._ensemble import TrackClass
 from ..track import BUNDLED, PSD_NAMES, resolve_track
-from ._common import (actuator, emit, finite, json_parent, nonneg_int, parse_band, positive, positive_int, track_meta,
-                      unit_interval, vehicle, vehicle_parent, weights)
+from .._fileio import atomic_write_text
+from ._common import (INPUTS_KEY, SPECTRAL_BAND_M, actuator, emit, finite, inputs_echo, json_parent, nonneg_int,
+                      parse_band, positive, positive_int, tool_echo, track_meta, unit_interval, vehicle, vehicle_parent,
+                      weights)
 
 
 def add_parser(sub):
@@ -39,7 +43,12 @@ def add_parser(sub):
     o.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.json (in place)")
     o.add_argument("--quiet", action="store_true", help="no per-iteration progress on stderr")
     o.add_argument("--force", action="store_true",
-                   help="replace a finished (or unfinished) run in --out, only once the new run finishes")
+                   help="replace a finished (or unfinished) run in --out, only once the new run finishes (and an "
+                        "existing --write-config file)")
+    o.add_argument("--write-config", metavar="FILE.toml", default=None,
+                   help="write the optimum as a TOML config ([vehicle], [actuator], [controller] rho1..rho4, every "
+                        "float exact) that --config reads back: `simulate --config FILE.toml --controller lqr` on "
+                        "the same track reproduces its ride and exact W (not with --design-map)")
     m = o.add_argument_group("design map (best design over an (eta, mu) grid, by continuation on one variable)")
     m.add_argument("--design-map", nargs="+", metavar="AXIS=LO:HI:N", default=None,
                    help="e.g. eta=0.05:0.5:50 mu=0:0.5:50 (ideal actuator: the map is y*(r), r = (1-mu)(1-eta)/(1+eta)); "
@@ -64,7 +73,8 @@ def add_parser(sub):
                         "--check-realisations seeded tracks of that class")
     f.add_argument("--psd", default="german-low", help="german-low|german-high|fra-1..fra-6 (spectral mode)")
     f.add_argument("--rms", type=positive, default=1.0, help="track RMS in the band, mm (spectral mode)")
-    f.add_argument("--band", type=parse_band, default=(3.0, 80.0), help="wavelength band LMIN:LMAX, m (spectral mode)")
+    f.add_argument("--band", type=parse_band, default=SPECTRAL_BAND_M,
+                   help="wavelength band LMIN:LMAX, m (spectral mode; default %(default)s, as `spectral`)")
     f.add_argument("--points", type=positive_int, default=600, help="frequency points (spectral mode)")
     f.add_argument("--energy-margin", type=finite, default=0.0,
                    help="require E[W] / (E+ + |E-|) <= -M, 0 <= M < 1 (spectral mode; default 0: E[W] <= 0): margin "
@@ -75,9 +85,19 @@ def add_parser(sub):
     o.set_defaults(func=run)
 
 
-def _study(args, label: str, call, text) -> int:
+def echo_of(args, p, tracks=(), **more) -> dict:
+    """The ``inputs`` block of an optimisation: the vehicle, the actuator the design starts from (Table VI or
+    --config [actuator]; the ideal/eq17 model's name), the start (or fixed) LQR weights and their gain, eta
+    and mu, the tracks and the options."""
+    act = (actuator(args) or ActuatorParams()) if args.actuator == "electromechanical" else args.actuator
+    return inputs_echo(args, p=p, act=act, rho=weights(args), tracks=tracks,
+                       eta=args.eta if args.actuator == "ideal" else None, mu=args.mu, **more)
+
+
+def _study(args, label: str, call, text, inputs: dict | None = None, p=None) -> int:
     """Run ``call(progress)`` with progress lines on stderr (unless --quiet); Ctrl-C exits 130, a numerical
-    failure 3 with a one-line message; the result is printed by ``text`` (or as JSON)."""
+    failure 3 with a one-line message; the result, with its ``inputs`` echo, is printed by ``text`` (or as JSON)
+    and, with --write-config, the optimum's weights written for the vehicle ``p``."""
     def progress(msg):
         if not args.quiet:
             print(f"  {msg}", file=sys.stderr, flush=True)
@@ -90,6 +110,11 @@ def _study(args, label: str, call, text) -> int:
     except (OptimizationError, RuntimeError, FloatingPointError) as exc:
         print(f"railsusp: error: {exc}", file=sys.stderr)
         return 3
+    if inputs is not None:
+        res[INPUTS_KEY] = inputs
+    if getattr(args, "write_config", None) is not None and "design" in res:  # ensemble, spectral: rho only
+        write_config(args, p, actuator(args) or ActuatorParams(),
+                     [res["design"][k] for k in ("rho1", "rho2", "rho3", "rho4")], res)
     emit(res, args.json, text(res))
     return 0
 
@@ -283,7 +308,8 @@ def _design_map(args, p, tracks) -> int:
     problem = problem_of(args, p, tracks)
     return _study(args, "design map", lambda progress: run_design_map(
         problem, grid["eta"], grid["mu"], out=args.out, force=args.force, check_points=args.check_points,
-        seed=args.seed, nodes=args.map_nodes, tol=args.map_tol, progress=progress), _map_text)
+        seed=args.seed, nodes=args.map_nodes, tol=args.map_tol, progress=progress), _map_text,
+        echo_of(args, p, tracks))
 
 
 def _ensemble(args, p) -> int:
@@ -301,7 +327,7 @@ def _ensemble(args, p) -> int:
         actuator=IdealActuator(eta=args.eta),
         store=Store(mu=args.mu), objective=args.objective, constraint=args.ensemble_constraint,
         validation=args.validate_realisations, solver=SLSQP(maxiter=args.maxiter), out=args.out, force=args.force,
-        progress=progress), ensemble_text)
+        progress=progress), ensemble_text, echo_of(args, p, track_class=tc.to_dict()), p)
 
 
 def _spectral(args, p) -> int:
@@ -317,7 +343,7 @@ def _spectral(args, p) -> int:
                               points=args.points, energy_margin=args.energy_margin)
     return _study(args, "spectral design", lambda progress: run_spectral_design(
         problem, check=args.check_realisations, length_m=args.check_length, solver=SLSQP(maxiter=args.maxiter),
-        out=args.out, force=args.force, progress=progress), spectral_text)
+        out=args.out, force=args.force, progress=progress), spectral_text, echo_of(args, p), p)
 
 
 def _validation(args, names) -> list:
@@ -330,7 +356,36 @@ def _validation(args, names) -> list:
     return [resolve_track(n) for n in vnames]
 
 
+def _check_write_config(args) -> None:
+    """Refuse --write-config before the run where it cannot be written: a design map (many optima), an
+    existing file without --force, a folder."""
+    path = args.write_config
+    if path is None:
+        return
+    if args.design_map is not None:
+        raise ValueError("--write-config: a design map has an optimum per grid point, not one design")
+    if Path(path).is_dir():
+        raise ValueError(f"--write-config: {path} is a folder (give a file name)")
+    if Path(path).exists() and not args.force:
+        raise ValueError(f"--write-config: {path} exists; --force overwrites it")
+
+
+def write_config(args, p, act: ActuatorParams, rho, res: dict) -> None:
+    """The optimum as TOML (:func:`railsusp_jax.model.dump_config`), written atomically; its path goes into
+    the result (``config_written``)."""
+    track = args.tracks.split(",")[0].strip() if "per_track" in res else "TRACK"  # ensemble, spectral: a class
+    em = args.actuator == "electromechanical"
+    cmd = (f"railsusp simulate --config {args.write_config} --track {track} --controller lqr"
+           + (" --actuator electromechanical" if em else f" --eta {args.eta!r}") + f" --mu {args.mu!r}")
+    text = dump_config(p, act, [float(r) for r in rho], comments=(
+        f"optimum of railsusp optimize ({args.actuator} actuator, --vary {args.vary}, objective "
+        f"{res['objective']!r}), railsusp_jax {tool_echo()['version']}", f"reproduce it: {cmd}"))
+    atomic_write_text(args.write_config, text)
+    res["config_written"] = str(args.write_config)
+
+
 def run(args) -> int:
+    _check_write_config(args)
     p = vehicle(args)
     if args.domain == "spectral":
         if args.ensemble is not None or args.design_map is not None:
@@ -372,6 +427,10 @@ def run(args) -> int:
         return 3
     for t in tracks:
         res["per_track"][t.name]["track"] = track_meta(t)
+    res[INPUTS_KEY] = echo_of(args, p, [*tracks, *validate])
+    if args.write_config is not None:
+        x = np.asarray(res["x"], dtype=float)
+        write_config(args, p, problem.space.actuator_of(x), np.asarray(problem.space.rho_of(x)), res)
     emit(res, args.json, summary_text(res))
     return 0
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ..studies import _reproduce
+from ._common import inputs_echo
 
 
 def add_parser(sub):
@@ -16,4 +17,10 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    return _reproduce.main(out=args.out, quick=args.quick, only=args.only, force=args.force)
+    from ..model import VehicleParams
+    from ..track import BUNDLED, resolve_track
+
+    echo = inputs_echo(args, p=VehicleParams(), tracks=[resolve_track(n) for n in BUNDLED],
+                       note="the paper's vehicle (Table V), K_o and the bundled stand-ins; each experiment's own "
+                            "settings are in its section of report.md")
+    return _reproduce.main(out=args.out, quick=args.quick, only=args.only, force=args.force, inputs=echo)

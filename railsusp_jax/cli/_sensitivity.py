@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from ..studies import sensitivity
 from ..track import resolve_track
-from ._common import (emit, energy_parent, json_parent, positive, track_meta, vehicle, vehicle_parent, weights_parent)
+from ._common import (INPUTS_KEY, emit, energy_parent, inputs_echo, json_parent, positive, track_meta, vehicle,
+                      vehicle_parent, weights_parent)
 
 
 def add_parser(sub):
@@ -27,5 +28,6 @@ def run(args) -> int:
              f"{'':8}" + "".join(f"{k:>13}" for k in out["gradient"]["W"]) + "\n"]
     for o, g in out["gradient"].items():
         lines.append(f"{o:8}" + "".join(f"{v:13.4e}" for v in g.values()) + "\n")
+    out[INPUTS_KEY] = inputs_echo(args, p=p, act="ideal", rho=args.rho, tracks=[track], eta=args.eta, mu=args.mu)
     emit(out, args.json, "".join(lines))
     return 0

@@ -8,8 +8,8 @@ from ..control import CONTROLLERS, build_system
 from ..metrics import RIDE_KEYS, RIDE_UNITS, expected_energy_rate, frequency, omega_grid, output_psd, spectral_ride, wd
 from ..model import ActuatorParams
 from ..track import resolve_track
-from ._common import (actuator, emit, energy_parent, json_parent, parse_band, positive, positive_int, vehicle,
-                      vehicle_parent, weights_parent)
+from ._common import (INPUTS_KEY, SPECTRAL_BAND_M, actuator, emit, energy_parent, inputs_echo, json_parent,
+                      parse_band, positive, positive_int, vehicle, vehicle_parent, weights_parent)
 
 
 def add_parser(sub):
@@ -17,7 +17,8 @@ def add_parser(sub):
                         parents=[vehicle_parent(), weights_parent(), energy_parent(), json_parent()])
     sp.add_argument("--psd", default="german-low", help="german-low|german-high|fra-1..fra-6 or a track FILE")
     sp.add_argument("--rms", type=positive, default=1.0, help="track RMS within the band (mm)")
-    sp.add_argument("--band", type=parse_band, default=(3.0, 70.0), help="wavelength band LMIN:LMAX (m)")
+    sp.add_argument("--band", type=parse_band, default=SPECTRAL_BAND_M,
+                    help="wavelength band LMIN:LMAX (m; default %(default)s)")
     sp.add_argument("--controller", default="passive", choices=["passive", "lqr"])
     sp.add_argument("--actuator", default="ideal", choices=["ideal", "electromechanical"],
                     help="electromechanical: the 46-state linear loop (eq 14 energy from f_act, zdot)")
@@ -31,9 +32,10 @@ def run(args) -> int:
     om = omega_grid(p.speed, band, args.points)
     if args.psd in ("german-low", "german-high") or args.psd.startswith("fra-"):
         St = frequency.track_psd_time(args.psd, om, p.speed, args.rms, band)
-        source = args.psd
+        source, tracks = args.psd, ()
     else:  # a measured track file: its PSD estimated by Welch
-        St = frequency.track_psd_time_from_track(resolve_track(args.psd), om, p.speed, args.rms, band)
+        tracks = (resolve_track(args.psd),)
+        St = frequency.track_psd_time_from_track(tracks[0], om, p.speed, args.rms, band)
         source = f"Welch PSD of {args.psd}"
     if args.controller == "passive" and args.actuator == "electromechanical":
         raise ValueError("spectral: --actuator electromechanical needs --controller lqr")
@@ -51,6 +53,10 @@ def run(args) -> int:
     if args.controller == "lqr":
         out["energy_rate_W"] = expected_energy_rate(sysm, St, om, args.eta, args.mu).to_dict()
         out["eta"], out["mu"] = args.eta, args.mu
+    lqr = args.controller == "lqr"
+    out[INPUTS_KEY] = inputs_echo(args, p=p, act=act if act is not None else ("ideal" if lqr else "passive"),
+                                  rho=args.rho if lqr else False, tracks=tracks, eta=args.eta if lqr else None,
+                                  mu=args.mu if lqr else None)
     r = out["ride"]
     text = (f"spectral ({source}, RMS {args.rms} mm, band {band[0]:g}-{band[1]:g} m, V {p.speed:g} m/s, "
             f"{args.controller}): y_ca {r['yca']:.2f} mm/s^2, psi_c {r['psic']:.2f}, theta_c {r['thetac']:.2f} "

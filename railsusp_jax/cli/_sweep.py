@@ -9,16 +9,29 @@ import jax
 
 from .._outdir import check_folder, output_folder
 from ..control import CONTROLLERS
+from ..model import ActuatorParams
 from ..studies import _distributed, run_sweep, save_figure, save_json, write_csv
+from ..studies._sweep import sweepable
 from ..track import resolve_track
-from ._common import (emit, energy_parent, json_parent, positive_int, track_meta, vehicle, vehicle_parent)
+from ._common import (INPUTS_KEY, actuator, emit, energy_parent, inputs_echo, json_parent, positive_int,
+                      track_meta, vehicle, vehicle_parent)
+
+
+def _params_help() -> str:
+    """The sweepable parameters with their units, for --help (argparse's % escaped)."""
+    em = sweepable(True)
+    ideal = sweepable(False)
+    one = lambda names: ", ".join(f"{k} ({em[k]})" if em[k] != "-" else k for k in names)  # noqa: E731
+    return ("PARAM=START:STOP:COUNT[:log] (SI); e.g. rho4=1e-11:1e-10:8:log eta=0.2:0.4:5. PARAM is one of: "
+            f"{one(ideal)}; with --actuator electromechanical also {one(k for k in em if k not in ideal)} (c_eq "
+            "moves the screw pitch)").replace("%", "%%")
 from ._track import add_max_memory, max_memory_of, memory_in_options
 
 
 def add_parser(sub):
     w = sub.add_parser("sweep", help="batched sweeps PARAM=START:STOP:COUNT[:log] (gridded)",
                        parents=[vehicle_parent(), energy_parent(), json_parent()])
-    w.add_argument("spec", nargs="+", help="e.g. rho4=1e-11:1e-10:8:log eta=0.2:0.4:5")
+    w.add_argument("spec", nargs="+", metavar="PARAM=START:STOP:COUNT[:log]", help=_params_help())
     w.add_argument("--track", required=True)
     w.add_argument("--controller", default="lqr", choices=["passive", "lqr"])
     w.add_argument("--actuator", default="ideal", choices=["ideal", "electromechanical"])
@@ -122,6 +135,11 @@ def _run(args, out) -> dict | None:
                         chunk=args.chunk, devices=devices, process_slice=part, max_memory=max_memory_of(args))
     res["track"] = track_meta(track)
     res["devices"] = len(devices) if devices else 1
+    em = args.actuator == "electromechanical"
+    res[INPUTS_KEY] = inputs_echo(args, p=p, act=(actuator(args) or ActuatorParams()) if em else (
+        "passive" if args.controller == "passive" else "ideal"), rho=None if args.controller == "lqr" else False,
+        tracks=[track], eta=args.eta, mu=args.mu, note="the swept parameters override these values (K: K_o's gain "
+                                                        "at the unswept vehicle)")
     if part is not None:
         _distributed.write_part(out, part[0], res)
         if part[0] != 0:

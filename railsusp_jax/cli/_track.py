@@ -8,7 +8,8 @@ from pathlib import Path
 
 from ..track import resolve_track, synthesize_track, write_track
 from ..track._resources import MEMORY_ENV, MemoryEstimateError
-from ._common import (emit, json_parent, nonneg, nonneg_int, parse_band, positive)
+from ._common import (INPUTS_KEY, SPECTRAL_BAND_M, emit, inputs_echo, json_parent, nonneg, nonneg_int, parse_band,
+                      positive)
 
 
 def add_max_memory(parser) -> None:
@@ -54,7 +55,8 @@ def add_parser(sub):
     ts.add_argument("--length", type=positive, default=2500.0, help="length (m)")
     ts.add_argument("--spacing", type=positive, default=0.25, help="sample spacing (m)")
     ts.add_argument("--rms", type=positive, default=1.0, help="target RMS (mm)")
-    ts.add_argument("--band", type=parse_band, default=(3.0, 70.0), help="wavelength band LMIN:LMAX (m)")
+    ts.add_argument("--band", type=parse_band, default=SPECTRAL_BAND_M,
+                    help="wavelength band LMIN:LMAX (m; default %(default)s)")
     ts.add_argument("--seed", type=nonneg_int, default=0, help="random seed (an integer >= 0)")
     ts.add_argument("--fade-in", type=nonneg, default=50.0, help="raised-cosine fade-in length (m)")
     ts.add_argument("--envelope", type=_parse_envelope, default=None,
@@ -70,6 +72,7 @@ def run_info(args) -> int:
     info["synthetic"] = t.synthetic
     text = "".join(f"{k}: {v}\n" for k, v in info.items() if k != "provenance")
     text += "".join(f"  {k}: {v}\n" for k, v in info["provenance"].items())
+    info[INPUTS_KEY] = inputs_echo(args, tracks=[t])
     emit(info, args.json, text)
     return 0
 
@@ -81,6 +84,7 @@ def run_synth(args) -> int:
                              fade_in_m=args.fade_in, max_memory=max_memory_of(args))
     write_track(args.out, t)
     info = t.info()
+    info[INPUTS_KEY] = inputs_echo(args, tracks=[t])
     emit(info, args.json, f"wrote {args.out}: {info['length_km']:.3f} km, RMS {info['rms_mm']:.3f} mm, "
                           f"max {info['max_mm']:.3f} mm\n")
     return 0

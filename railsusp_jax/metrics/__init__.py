@@ -13,7 +13,7 @@ from ._energy import (EnergyFlows, Works, actuator_signals, cumulative_trapezoid
 from ._frequency import (expected_energy_rate, frequency_response, omega_grid, output_psd, spectral_ride,
                          track_psd_time, track_psd_time_from_track, track_spatial_psd)
 from ._long import LONG_CHUNK, LONG_SAMPLES, LongRunSummary, long_run_summary
-from ._modes import critical_speed, eigen, max_real_part, modal_table, modes_report
+from ._modes import closed_loop_modes_report, critical_speed, eigen, max_real_part, modal_table, modes_report
 from ._ride import (RIDE_KEYS, RIDE_UNITS, Deflections, RideIndices, absmax, deflections, ks_max, ride, ride_indices,
                     ride_report, rms)
 from ._stability import stability_measures

@@ -1,8 +1,11 @@
-"""Modal analysis of the passive (or any) vehicle and the linear critical speed.
+"""Modal analysis of the passive (or any) vehicle, of the LQR closed loop, and the linear critical speed.
 
 Eigenvalues lambda of A (eq 9): frequency |lambda| / 2 pi (Hz), damping ratio
 -Re(lambda) / |lambda|, and the dominant body, by the share of modal kinetic
 energy (M_ii |v_i|^2 of the displacement part of the eigenvector) per body.
+
+The closed loop (:func:`closed_loop_modes_report`) is the active vehicle with ideal actuators,
+u = -K x (eqs 10-13, K designed at the speed analysed): A - B K, the same modal table.
 
 The linear critical (hunting) speed is the lowest V at which the largest real
 part crosses zero: a batched scan over speed brackets the first sign change and
@@ -17,7 +20,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._programs import Program
-from ..model import DOF_BODY, DOF_NAMES, NQ, VehicleParams, build_model
+from ..control import ideal_closed_loop, lqr_design
+from ..control._riccati import check_riccati
+from ..control._lqr import lqr_weights
+from ..model import DOF_BODY, DOF_NAMES, NQ, VehicleParams, active_plant, build_model
 
 
 def _a_and_mass_fn(p: VehicleParams, *, active: bool):
@@ -29,6 +35,15 @@ def _a_and_mass_fn(p: VehicleParams, *, active: bool):
 _a_and_mass = Program("a_and_mass", _a_and_mass_fn)
 
 
+def _closed_a_and_mass_fn(p: VehicleParams, weights):
+    plant = active_plant(p)
+    sol = lqr_design(plant, weights)
+    return ideal_closed_loop(plant, sol.K).A, jnp.diag(build_model(p).M), sol.S, lqr_weights(plant, weights)
+
+
+_closed_a_and_mass = Program("closed_a_and_mass", _closed_a_and_mass_fn)
+
+
 def eigen(p: VehicleParams, active: bool = False):
     A, mdiag = _a_and_mass(p, active=active)
     lam, vec = np.linalg.eig(np.asarray(A))
@@ -37,7 +52,10 @@ def eigen(p: VehicleParams, active: bool = False):
 
 def modal_table(p: VehicleParams, active: bool = False) -> list[dict]:
     """One row per eigenvalue, sorted by frequency."""
-    lam, vec, mdiag = eigen(p, active)
+    return _table(*eigen(p, active))
+
+
+def _table(lam, vec, mdiag) -> list[dict]:
     rows = []
     bodies = sorted(set(DOF_BODY), key=DOF_BODY.index)
     for k in np.argsort(np.abs(lam)):
@@ -113,3 +131,24 @@ def modes_report(p: VehicleParams, speed: float | None = None) -> dict:
         "critical_speed_m_s": vc,
         "critical_speed_search_m_s": [5.0, 500.0],
     }
+
+
+def closed_loop_modes_report(p: VehicleParams, rho=None) -> dict:
+    """Modes of the LQR closed loop with ideal actuators, A - B K (eqs 9-13; K designed at ``p.speed`` from the
+    weights ``rho``: an :class:`~railsusp_jax.control.OutputWeights`, rho1..rho4 or None for K_o).
+
+    Returns the keys of :func:`modes_report` (speed m/s, eigenvalues 1/s, the modal table, max real part
+    1/s, stable) without the critical speed (the gain is redesigned at every speed: the closed loop has no
+    one critical speed to scan for), plus ``controller`` "lqr", ``rho`` and the Riccati ``riccati_residual``.
+    Raises :class:`~railsusp_jax.control.RiccatiError` for an untrustworthy Riccati solve."""
+    from ..control import OutputWeights
+
+    w = OutputWeights.of(rho)
+    A, mdiag, S, lw = _closed_a_and_mass(p, w)
+    diag = check_riccati(*lw, S)
+    lam, vec = np.linalg.eig(np.asarray(A))
+    rows = _table(lam, vec, np.asarray(mdiag))
+    top = max(r["re"] for r in rows)
+    return {"speed_m_s": float(p.speed), "controller": "lqr", "rho": w.to_dict(),
+            "eigenvalues": [[r["re"], r["im"]] for r in rows], "modes": rows, "max_real_part": top,
+            "stable": top < 0, "riccati_residual": diag["residual"]}

@@ -87,3 +87,29 @@ def load_config(path: str | Path) -> dict[str, Any]:
         raise ValueError(f"{path}: [controller] must be a table")
     controller = None if ctrl_raw is None else controller_from_dict(ctrl_raw, source=f"{path} [controller]")
     return {"vehicle": vehicle, "actuator": actuator, "controller": controller, "raw": raw}
+
+
+def _toml_float(name: str, v) -> str:
+    """``name = value`` with the value's repr (the shortest text that reads back to the same float64)."""
+    import math
+
+    x = float(v)
+    if not math.isfinite(x):
+        raise ValueError(f"config: '{name}' must be finite to be written, got {x!r}")
+    return f"{name} = {x!r}"
+
+
+def dump_config(vehicle: VehicleParams, actuator: ActuatorParams | None = None, controller=None,
+                comments: tuple[str, ...] = ()) -> str:
+    """TOML text that :func:`load_config` reads back to the same numbers (every float by its repr):
+    ``[vehicle]`` (every field of ``vehicle``, SI), ``[actuator]`` (every field, where given) and
+    ``[controller]`` rho1..rho4 (``controller``: a mapping or a sequence of the four weights, where given);
+    ``comments``: lines written first as ``# ...``."""
+    lines = [f"# {' '.join(str(c).split())}" for c in comments]  # one line each: a newline would end the comment
+    lines += ["[vehicle]", *(_toml_float(k, v) for k, v in vehicle.to_dict().items())]
+    if actuator is not None:
+        lines += ["", "[actuator]", *(_toml_float(k, v) for k, v in actuator.to_dict().items())]
+    if controller is not None:
+        rho = controller if isinstance(controller, dict) else dict(zip(RHO_INFO, controller))
+        lines += ["", "[controller]", *(_toml_float(k, rho[k]) for k in RHO_INFO)]
+    return "\n".join(lines) + "\n"

@@ -44,7 +44,10 @@ def available() -> list[str]:
 REPRODUCE_FILES = ("report.md", "summary.json", *REGISTRY)
 
 
-def main(out: str = "reproduce_out", quick: bool = False, only: list[str] | None = None, force: bool = False) -> int:
+def main(out: str = "reproduce_out", quick: bool = False, only: list[str] | None = None, force: bool = False,
+         inputs: dict | None = None) -> int:
+    """Run the experiments ``only`` (default all) into ``out``; ``inputs``: the command's inputs echo, kept as
+    summary.json's ``"inputs"``."""
     names = available()
     if only:
         bad = sorted(set(only) - set(names))
@@ -54,12 +57,12 @@ def main(out: str = "reproduce_out", quick: bool = False, only: list[str] | None
     t_all = time.time()
     with output_folder(out, entries=REPRODUCE_FILES, what="reproduction", force=force,
                        finished="report.md") as out_dir:
-        _run_all(out_dir, names, quick)
+        _run_all(out_dir, names, quick, inputs)
     print(f"report: {Path(out) / 'report.md'} ({time.time() - t_all:.1f} s)", file=sys.stderr)
     return 0
 
 
-def _run_all(out_dir: Path, names: list[str], quick: bool) -> None:
+def _run_all(out_dir: Path, names: list[str], quick: bool, inputs: dict | None = None) -> None:
     sections = [
         "# railsusp_jax reproduction report\n",
         "Paper: Wang, Mei, Zhang, Li, *Self-powered Active Lateral Secondary Suspension for Railway Vehicles*.\n",
@@ -85,4 +88,6 @@ def _run_all(out_dir: Path, names: list[str], quick: bool) -> None:
         sections.append(f"\n## {mod.TITLE}\n\n{res['markdown']}\n\n_({name}: {dt:.1f} s; files in `{name}/`)_\n")
         summary[name] = {"seconds": dt, **res.get("summary", {})}
     atomic_write_text(out_dir / "report.md", "\n".join(sections))
+    if inputs is not None:
+        summary["inputs"] = inputs
     save_json(out_dir / "summary.json", summary)

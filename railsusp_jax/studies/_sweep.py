@@ -109,10 +109,21 @@ def _check_values(parsed) -> None:
                 raise ValueError(f"sweep {name}: values must be {rule}, got {v[bad][0]:g}")
 
 
-def _check_names(names, electromechanical: bool):
-    known = set(RHO) | set(ENERGY_PARAMS) | set(PARAM_INFO)
+def sweepable(electromechanical: bool = False) -> dict[str, str]:
+    """The parameters a sweep accepts, name -> unit: rho1..rho4 (eqs 10-13), eta and mu (eq 14), every
+    :class:`VehicleParams` field (Table V) and, with the electromechanical actuator, every
+    :class:`ActuatorParams` field (Table VI) and c_eq (N s/m, set through the screw pitch)."""
+    from ..model._config import RHO_INFO
+
+    out = {k: u for k, (u, _) in RHO_INFO.items()} | {"eta": "-", "mu": "-"}
+    out |= {k: v[1] for k, v in PARAM_INFO.items()}
     if electromechanical:
-        known |= set(ACTUATOR_INFO) | {"c_eq"}
+        out |= {k: v[1] for k, v in ACTUATOR_INFO.items()} | {"c_eq": "N s/m"}
+    return out
+
+
+def _check_names(names, electromechanical: bool):
+    known = set(sweepable(electromechanical))
     bad = [n for n in names if n not in known]
     if bad:
         raise ValueError(f"cannot sweep {bad}; sweepable: {', '.join(sorted(known))}")
