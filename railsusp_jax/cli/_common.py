@@ -4,13 +4,19 @@ vehicle/actuator loading, track metadata and output."""
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import sys
+from pathlib import Path
 
+import numpy as np
+
+from .. import __version__
 from .._errors import NumericalError
-from ..control import K_O_RHO
-from ..model import ActuatorParams, VehicleParams, load_config
+from ..control import K_O_RHO, lqr_design_checked
+from ..model import ACTUATOR_INFO, DOF_NAMES, PARAM_INFO, ActuatorParams, VehicleParams, load_config
+from ..model._config import RHO_INFO
 from ..studies import SYNTHETIC_NOTE
 from ._text import for_terminal
 
@@ -223,19 +229,12 @@ def _units(info: dict) -> dict:
 
 def tool_echo() -> dict:
     """{"name", "version"} of the package that wrote the output."""
-    from .. import __version__
-
     return {"name": "railsusp_jax", "version": __version__}
 
 
 def gain_echo(p: VehicleParams, rho) -> dict:
     """The LQR gain of eqs (10)-(13) for the vehicle ``p`` and weights ``rho`` (None: K_o): the 2 x 34 matrix
     (N/m, N/rad on the displacements, N s/m, N s/rad on the rates), its convention and state order."""
-    import numpy as np
-
-    from ..control import lqr_design_checked
-    from ..model import DOF_NAMES
-
     sol, _ = lqr_design_checked(p, K_O_RHO if rho is None else tuple(rho))
     return {"matrix": np.asarray(sol.K, dtype=float).tolist(), "convention": GAIN_CONVENTION,
             "inputs": ["U_1", "U_2"], "states": [*DOF_NAMES, *(f"{n}_dot" for n in DOF_NAMES)],
@@ -246,11 +245,6 @@ def track_echo(track) -> dict:
     """Provenance of a track as used: name, ``loaded_from`` (a path, ``bundled:NAME`` or None), length (m),
     samples, spacing (m), the sha256 of its samples (distance and lateral in m, float64 little-endian), the
     sha256 of its file where it was read from one, and its ``# key: value`` provenance."""
-    import hashlib
-    from pathlib import Path
-
-    import numpy as np
-
     n = track.n_samples
     h = hashlib.sha256()
     for a in (track.distance, track.lateral):
@@ -284,21 +278,15 @@ def inputs_echo(args, *, p: VehicleParams | None = None, act=None, rho=False, tr
     out: dict = {}
     units: dict = {}
     if p is not None:
-        from ..model._params import PARAM_INFO
-
         out["vehicle"] = p.to_dict()
         units["vehicle"] = _units(PARAM_INFO)
     if act is not None:
         if isinstance(act, ActuatorParams):
-            from ..model._actuator_params import ACTUATOR_INFO
-
             out["actuator"] = {"model": "electromechanical", **act.to_dict(), "c_eq": float(act.c_eq)}
             units["actuator"] = {**_units(ACTUATOR_INFO), "c_eq": "N s/m"}
         else:
             out["actuator"] = {"model": str(act)}
     if rho is not False:
-        from ..model._config import RHO_INFO
-
         r = K_O_RHO if rho is None else tuple(float(v) for v in rho)
         out["weights"] = dict(zip(RHO_INFO, map(float, r)))
         units["weights"] = {k: u for k, (u, _) in RHO_INFO.items()}

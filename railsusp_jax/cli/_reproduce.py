@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from ..model import VehicleParams
 from ..studies import _reproduce
+from ..track import BUNDLED, resolve_track
 from ._common import inputs_echo
 
 
@@ -17,9 +19,6 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from ..model import VehicleParams
-    from ..track import BUNDLED, resolve_track
-
     echo = inputs_echo(args, p=VehicleParams(), tracks=[resolve_track(n) for n in BUNDLED],
                        note="the paper's vehicle (Table V), K_o and the bundled stand-ins; each experiment's own "
                             "settings are in its section of report.md")

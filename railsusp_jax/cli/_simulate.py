@@ -7,6 +7,7 @@ from ..model import ActuatorParams
 from ..metrics import comfort_indices
 from ..studies import case_json, run_case
 from ..track import resolve_track
+from ._export import export
 from ._common import (INPUTS_KEY, actuator, emit, energy_parent, finite, inputs_echo, json_parent, positive,
                       positive_int, track_meta, vehicle, vehicle_parent, weights_parent)
 
@@ -48,9 +49,15 @@ def _text(out, args, track, p) -> str:
              f"  RMS y_c  {r['yc']:8.2f}  y_c1 {r['yc1']:8.2f}  y_c2 {r['yc2']:8.2f}  y_ca {r['yca']:8.2f}  mm/s^2\n",
              f"  RMS psi_c {r['psic']:7.2f}  theta_c {r['thetac']:7.2f}  mrad/s^2\n",
              f"  max deflection: secondary {d['secondary_max_mm']:.2f} mm, primary {d['primary_max_mm']:.3f} mm\n"]
+    if "energy_electrical" in out:  # the actuator's energy first: the electrical one
+        e = out["energy_electrical"]
+        lines.append(f"  actuator W (electrical energy v_a i_a, mu {args.mu:g}): W {e['W']:.2f} J (E+ {e['E_plus']:.2f} J, "
+                     f"E- {e['E_minus']:.2f} J)\n")
     if "energy" in out:
         e = out["energy"]
-        lines.append(f"  energy eq (14) (eta {args.eta:g}, mu {args.mu:g}): E+ {e['E_plus']:.2f} J, "
+        what = ("eq (14) estimate from f_act, zdot (not the actuator's W)" if "energy_electrical" in out
+                else "energy eq (14)")
+        lines.append(f"  {what} (eta {args.eta:g}, mu {args.mu:g}): E+ {e['E_plus']:.2f} J, "
                      f"E- {e['E_minus']:.2f} J, W {e['W']:.2f} J\n")
     if "storage_J" in out:
         lines.append(f"  storage: final {out['final_storage_J']:.2f} J, max {out['max_storage_J']:.2f} J (E_th "
@@ -61,9 +68,9 @@ def _text(out, args, track, p) -> str:
         lines.append(f"  guard: ceiling {g['ceiling_J']:.2f} J, active {100 * g['time_share_active']:.1f} % of the run, "
                      f"max rise above E_th {g['max_rise_above_E_th_J']:.2f} J\n")
     if "energy_electrical" in out:
-        e, a = out["energy_electrical"], out["actuator"]
-        lines.append(f"  electrical energy v_a i_a (mu {args.mu:g}): E+ {e['E_plus']:.2f} J, E- {e['E_minus']:.2f} J, "
-                     f"W {e['W']:.2f} J; equivalent eta {100 * a['equivalent_eta']:.1f} %\n")
+        a = out["actuator"]
+        lines.append(f"  equivalent eta {100 * a['equivalent_eta']:.1f} % (the eta at which eq (14) gives the "
+                     f"actuator's W)\n")
         lines.append(f"  actuator: c_eq {a['c_eq']:.4g} N s/m, motor speed peak {a['peak_motor_speed_rpm']:.0f} rpm, "
                      f"torque rated (RMS) {a['rms_torque_Nm']:.3f} N m, peak {a['peak_torque_Nm']:.3f} N m, "
                      f"force tracking error {100 * a['force_tracking_error']:.2f} %\n")
@@ -97,8 +104,6 @@ def run(args) -> int:
                                   rho=args.rho if gain else False, tracks=[track],
                                   eta=args.eta if gain else None, mu=args.mu if gain else None)
     if args.out is not None:
-        from ._export import export
-
         export(args, res, out)
     emit(out, args.json, _text(out, args, track, p))
     return 0

@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._programs import Program
-from ..control import ideal_closed_loop, lqr_design
+from ..control import OutputWeights, ideal_closed_loop, lqr_design
 from ..control._riccati import check_riccati
 from ..control._lqr import lqr_weights
 from ..model import DOF_BODY, DOF_NAMES, NQ, VehicleParams, active_plant, build_model
@@ -141,8 +141,6 @@ def closed_loop_modes_report(p: VehicleParams, rho=None) -> dict:
     1/s, stable) without the critical speed (the gain is redesigned at every speed: the closed loop has no
     one critical speed to scan for), plus ``controller`` "lqr", ``rho`` and the Riccati ``riccati_residual``.
     Raises :class:`~railsusp_jax.control.RiccatiError` for an untrustworthy Riccati solve."""
-    from ..control import OutputWeights
-
     w = OutputWeights.of(rho)
     A, mdiag, S, lw = _closed_a_and_mass(p, w)
     diag = check_riccati(*lw, S)

@@ -85,7 +85,15 @@ class Deflections(eqx.Module):
 
 
 def ride(sim: Simulation) -> RideIndices:
-    """Ride indices of Tables I and III (differentiable)."""
+    """Ride indices of Tables I and III (differentiable), SI: m/s^2 (yc, yc1, yc2, yca) and rad/s^2 (psic,
+    thetac); the tables, ``optimize``'s objective and the CLI's JSON use mm/s^2 and mrad/s^2
+    (:meth:`RideIndices.paper_units`).
+
+    Arguments:
+        sim: a :class:`~railsusp_jax.simulate.Simulation`.
+
+    Returns:
+        :class:`RideIndices` in m/s^2 and rad/s^2."""
     m = sim.mask
     yc, yc1, yc2 = rms(sim["yc_dd"], m), rms(sim["yc1_dd"], m), rms(sim["yc2_dd"], m)
     return RideIndices(yc=yc, yc1=yc1, yc2=yc2, yca=(yc + yc1 + yc2) / 3.0, psic=rms(sim["psic_dd"], m),

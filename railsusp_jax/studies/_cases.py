@@ -267,13 +267,18 @@ def case_json(r: CaseResult) -> dict:
         return out
     rho = r.weights.to_dict()
     if r.actuator_params is None:
-        out["energy"] = r.energy.to_dict()
+        out["energy"] = {**r.energy.to_dict(), "law": "eq (14)", "eta": r.eta, "mu": r.mu}
         out.update({"controller": "lqr", "engine": r.engine, "speed_m_s": r.speed, "rho": rho, "eta": r.eta,
                     "mu": r.mu, "closed_loop": dict(r.closed_loop)})
     else:
         d, a = r.duty, r.actuator_params
         out["energy_electrical"] = r.electrical.to_dict()
-        out["energy"] = {**r.energy.to_dict(), "note": "eq (14) estimate from f_act and zdot of this run"}
+        out["energy"] = {**r.energy.to_dict(), "law": "eq (14) estimate from f_act and zdot of this run, at the "
+                         "eta given (--eta), not the actuator's own losses", "eta": r.eta, "mu": r.mu,
+                         "note": "eq (14) estimate from f_act and zdot of this run; the actuator's W is "
+                                 "energy_electrical.W"}
+        out["energy_electrical"]["law"] = "int v_a i_a (the motors' electrical energy), storage loss mu"
+        out["energy_electrical"]["mu"] = r.mu
         n = float(a.screw_pitch)
         limit_rpm = 3000.0
         out["actuator"] = {

@@ -27,6 +27,7 @@ from .._programs import Program
 from ..control import K_O_RHO, LQR, AbstractController, build_system
 from ..metrics import RIDE_KEYS, eq14_from_works, electrical_from_works
 from ..model import ACTUATOR_INFO, PARAM_INFO, ActuatorParams, VehicleParams
+from ..model._config import RHO_INFO
 from ..simulate import simulate
 from ..track._resources import require_memory
 from ._batch import summarise
@@ -113,8 +114,6 @@ def sweepable(electromechanical: bool = False) -> dict[str, str]:
     """The parameters a sweep accepts, name -> unit: rho1..rho4 (eqs 10-13), eta and mu (eq 14), every
     :class:`VehicleParams` field (Table V) and, with the electromechanical actuator, every
     :class:`ActuatorParams` field (Table VI) and c_eq (N s/m, set through the screw pitch)."""
-    from ..model._config import RHO_INFO
-
     out = {k: u for k, (u, _) in RHO_INFO.items()} | {"eta": "-", "mu": "-"}
     out |= {k: v[1] for k, v in PARAM_INFO.items()}
     if electromechanical:
