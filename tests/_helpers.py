@@ -37,3 +37,32 @@ def fd_step_study(g, x0, steps=KINK_STEPS):
 def best_fd_error(an, study, floor=0.0):
     """Smallest relative error of the study against the exact gradient ``an`` (with an absolute floor)."""
     return min(abs(an - fd) / (abs(fd) + floor) for _, fd in study)
+
+
+def cli_run(capsys, *args):
+    """(exit status, stdout, stderr) of ``railsusp ARGS`` run in this process."""
+    from railsusp_jax.cli import main
+
+    rc = main([str(a) for a in args])
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def cli_json(capsys, *args) -> dict:
+    """The JSON of ``railsusp ARGS --json`` (asserting exit status 0)."""
+    import json
+
+    rc, out, err = cli_run(capsys, *args, "--json")
+    assert rc == 0, err
+    return json.loads(out)
+
+
+def write_track200(folder):
+    """section1's first 200 m as a CSV in ``folder`` (the track of tests/cli/test_bad_inputs.py: the same
+    compiled programs)."""
+    import railsusp_jax as rs
+    from railsusp_jax.track import write_track
+
+    f = folder / "s200.csv"
+    write_track(f, rs.bundled_track("section1").crop(0.0, 200.0))
+    return f

@@ -11,7 +11,7 @@ import pytest
 import railsusp_jax as rs
 from railsusp_jax.cli import main
 from railsusp_jax.model import DOF_NAMES, load_config
-from railsusp_jax.track import write_track
+from tests._helpers import cli_json, cli_run, write_track200
 
 CONFIG = """[vehicle]
 car_body_mass = 28000.0
@@ -23,24 +23,12 @@ rho4 = 5e-11
 """
 
 
-def run(capsys, *args):
-    rc = main([str(a) for a in args])
-    out = capsys.readouterr()
-    return rc, out.out, out.err
-
-
-def run_json(capsys, *args) -> dict:
-    rc, out, err = run(capsys, *args, "--json")
-    assert rc == 0, err
-    return json.loads(out)
+run, run_json = cli_run, cli_json
 
 
 @pytest.fixture(scope="module")
 def track200(tmp_path_factory):
-    """The track of tests/cli/test_bad_inputs.py (the same compiled programs)."""
-    f = tmp_path_factory.mktemp("tracks") / "s200.csv"
-    write_track(f, rs.bundled_track("section1").crop(0.0, 200.0))
-    return f
+    return write_track200(tmp_path_factory.mktemp("tracks"))
 
 
 @pytest.fixture(scope="module")

@@ -2,36 +2,22 @@
 ``simulate`` from it on the same track reproduces the optimum's ride and exact (unsmoothed) W as the
 optimisation JSON reports them, to 1e-9 relative (docs/outputs.md)."""
 
-import json
-
 import pytest
 
 import railsusp_jax as rs
 from railsusp_jax.cli import main
 from railsusp_jax.model import dump_config, load_config
-from railsusp_jax.track import write_track
+from tests._helpers import cli_json, cli_run, write_track200
 
 REL = 1e-9
 
 
-def run(capsys, *args):
-    rc = main([str(a) for a in args])
-    out = capsys.readouterr()
-    return rc, out.out, out.err
-
-
-def run_json(capsys, *args) -> dict:
-    rc, out, err = run(capsys, *args, "--json")
-    assert rc == 0, err
-    return json.loads(out)
+run, run_json = cli_run, cli_json
 
 
 @pytest.fixture(scope="module")
 def track200(tmp_path_factory):
-    """The track of tests/cli/test_bad_inputs.py (the same compiled programs)."""
-    f = tmp_path_factory.mktemp("tracks") / "s200.csv"
-    write_track(f, rs.bundled_track("section1").crop(0.0, 200.0))
-    return f
+    return write_track200(tmp_path_factory.mktemp("tracks"))
 
 
 def rel(a, b) -> float:
