@@ -205,3 +205,13 @@ def test_reproduce_summary_echo(tmp_path):
     check_vehicle(e)
     for t, name in zip(e["tracks"], ("section1", "section2", "section3")):
         check_track(t, name=name)
+
+
+def test_one_default_band_for_every_spectral_entry_point():
+    from railsusp_jax.cli._main import build_parser
+
+    bands = {cmd: build_parser(cmd.split()[0]).parse_args(args).band for cmd, args in (
+        ("spectral", ["spectral"]), ("optimize", ["optimize", "--domain", "spectral"]),
+        ("track", ["track", "synth", "--out", "x.csv"]))}
+    assert set(bands.values()) == {(3.0, 70.0)}, bands
+    assert build_parser("optimize").parse_args(["optimize", "--band", "3:80"]).band == (3.0, 80.0)
