@@ -14,9 +14,9 @@ from ..studies import run_codesign, run_design_map, run_ensemble, run_spectral_d
 from ..studies._ensemble import TrackClass
 from ..track import BUNDLED, PSD_NAMES, resolve_track
 from .._fileio import atomic_write_text
-from ._common import (INPUTS_KEY, SPECTRAL_BAND_M, actuator, emit, finite, inputs_echo, json_parent, nonneg_int,
-                      parse_band, positive, positive_int, tool_echo, track_meta, unit_interval, vehicle, vehicle_parent,
-                      weights)
+from ._common import (INPUTS_KEY, SPECTRAL_BAND_M, actuator, emit, finite, gain_echo, inputs_echo, json_parent,
+                      nonneg_int, parse_band, positive, positive_int, tool_echo, track_meta, unit_interval, vehicle,
+                      vehicle_parent, weights)
 
 
 def add_parser(sub):
@@ -112,6 +112,8 @@ def _study(args, label: str, call, text, inputs: dict | None = None, p=None) -> 
         return 3
     if inputs is not None:
         res[INPUTS_KEY] = inputs
+    if p is not None and "rho4" in res.get("design", {}):  # ensemble, spectral: the optimum's gain
+        res["optimum_K"] = gain_echo(p, [res["design"][k] for k in ("rho1", "rho2", "rho3", "rho4")])
     if getattr(args, "write_config", None) is not None and "design" in res:  # ensemble, spectral: rho only
         write_config(args, p, actuator(args) or ActuatorParams(),
                      [res["design"][k] for k in ("rho1", "rho2", "rho3", "rho4")], res)
@@ -382,6 +384,8 @@ def write_config(args, p, act: ActuatorParams, rho, res: dict) -> None:
         f"{res['objective']!r}), railsusp_jax {tool_echo()['version']}", f"reproduce it: {cmd}"))
     atomic_write_text(args.write_config, text)
     res["config_written"] = str(args.write_config)
+    if not args.quiet:
+        print(f"railsusp: wrote {args.write_config}", file=sys.stderr, flush=True)
 
 
 def run(args) -> int:
@@ -428,8 +432,9 @@ def run(args) -> int:
     for t in tracks:
         res["per_track"][t.name]["track"] = track_meta(t)
     res[INPUTS_KEY] = echo_of(args, p, [*tracks, *validate])
+    x = np.asarray(res["x"], dtype=float)
+    res["optimum_K"] = gain_echo(p, np.asarray(problem.space.rho_of(x)))  # the optimum's u = -K x (inputs.K: start)
     if args.write_config is not None:
-        x = np.asarray(res["x"], dtype=float)
         write_config(args, p, problem.space.actuator_of(x), np.asarray(problem.space.rho_of(x)), res)
     emit(res, args.json, summary_text(res))
     return 0

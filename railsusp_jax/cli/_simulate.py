@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..control import CONTROLLERS, SwitchingSettings
+from ..control import CONTROLLERS, K_FRUGAL_RHO, SwitchingSettings
 from ..model import ActuatorParams
 from ..metrics import comfort_indices
 from ..studies import case_json, run_case
@@ -102,7 +102,9 @@ def run(args) -> int:
     gain = args.controller != "passive"
     out[INPUTS_KEY] = inputs_echo(args, p=p, act=act if em else ("ideal" if gain else "passive"),
                                   rho=args.rho if gain else False, tracks=[track],
-                                  eta=args.eta if gain else None, mu=args.mu if gain else None)
+                                  eta=args.eta if gain else None, mu=args.mu if gain else None,
+                                  **({"weights_frugal": dict(zip(("rho1", "rho2", "rho3", "rho4"), K_FRUGAL_RHO))}
+                                     if res.controller.switching else {}))
     if args.out is not None:
         export(args, res, out)
     emit(out, args.json, _text(out, args, track, p))

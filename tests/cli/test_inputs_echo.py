@@ -178,6 +178,10 @@ def test_optimize_echo(capsys, config, track200):
     check_gain(e, (0.01, 0.4, 0.01, 5e-11))  # the start (and fixed) weights
     check_track(e["tracks"][0], path=track200)
     assert e["actuator"] == {"model": "ideal"} and e["energy"] == {"eta": 0.35, "mu": 0.0}
+    rho = [d["design"][k] for k in ("rho1", "rho2", "rho3", "rho4")]
+    assert rho[3] != 5e-11  # moved: the optimum's gain is not the start's
+    K = np.asarray(rs.lqr_design(rs.VehicleParams(**e["vehicle"]), rs.OutputWeights(*rho)).K)
+    assert np.allclose(d["optimum_K"]["matrix"], K, rtol=1e-9, atol=0)
 
 
 @pytest.mark.slow
