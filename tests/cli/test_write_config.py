@@ -55,6 +55,7 @@ def test_dump_config_reads_back_exactly(tmp_path):
 def test_round_trip_ideal_actuator(capsys, tmp_path, track200):
     res, read, ride, W = round_trip(capsys, tmp_path, track200, ["--vary", "rho4", "--maxiter", "2", "--eta", "0.3",
                                                                   "--mu", "0.1"], ["--eta", "0.3", "--mu", "0.1"])
+    print(f"ideal: ride rel {ride:.2e}, W rel {W:.2e}")
     assert ride <= REL and W <= REL, (ride, W)
     assert read["actuator"].to_dict() == rs.ActuatorParams().to_dict()
 
