@@ -81,6 +81,8 @@ def _text(out, args, track, p) -> str:
 
 
 def run(args) -> int:
+    if args.force and args.out is None:
+        raise ValueError("--force: replaces an earlier export in --out; give --out DIR (or drop --force)")
     p = vehicle(args)
     track = resolve_track(args.track)
     sw = SwitchingSettings(E_ini=args.E_ini, E_th=args.E_th, hysteresis_J=args.hysteresis, ramp_time_s=args.ramp_time,

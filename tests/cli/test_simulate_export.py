@@ -50,3 +50,8 @@ def test_simulate_out_writes_histories_and_psds(capsys, tmp_path):
     assert rc == 2 and "--force" in err
     rc, _, err = cli_run(capsys, *args, "--force")
     assert rc == 0, err
+
+
+def test_force_without_out_is_refused(capsys):
+    rc, _, err = cli_run(capsys, "simulate", "--track", "section1", "--force")
+    assert rc == 2 and "--force" in err and "--out" in err and len(err.strip().splitlines()) == 1
