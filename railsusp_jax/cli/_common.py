@@ -14,7 +14,7 @@ import numpy as np
 
 from .. import __version__
 from .._errors import NumericalError
-from ..control import K_O_RHO, lqr_design_checked
+from ..control import K_O_RHO, RiccatiError, lqr_design_checked
 from ..model import ACTUATOR_INFO, DOF_NAMES, PARAM_INFO, ActuatorParams, VehicleParams, load_config
 from ..model._config import RHO_INFO
 from ..studies import SYNTHETIC_NOTE
@@ -235,10 +235,14 @@ def tool_echo() -> dict:
 def gain_echo(p: VehicleParams, rho) -> dict:
     """The LQR gain of eqs (10)-(13) for the vehicle ``p`` and weights ``rho`` (None: K_o): the 2 x 34 matrix
     (N/m, N/rad on the displacements, N s/m, N s/rad on the rates), its convention and state order."""
-    sol, _ = lqr_design_checked(p, K_O_RHO if rho is None else tuple(rho))
-    return {"matrix": np.asarray(sol.K, dtype=float).tolist(), "convention": GAIN_CONVENTION,
-            "inputs": ["U_1", "U_2"], "states": [*DOF_NAMES, *(f"{n}_dot" for n in DOF_NAMES)],
-            "units": "N/m (y), N/rad (psi, theta) on the displacements; N s/m, N s/rad on the rates"}
+    out = {"convention": GAIN_CONVENTION, "inputs": ["U_1", "U_2"],
+           "states": [*DOF_NAMES, *(f"{n}_dot" for n in DOF_NAMES)],
+           "units": "N/m (y), N/rad (psi, theta) on the displacements; N s/m, N s/rad on the rates"}
+    try:
+        sol, diag = lqr_design_checked(p, K_O_RHO if rho is None else tuple(float(r) for r in rho))
+    except RiccatiError as exc:  # the echo never ends a finished run: it says why there is no gain
+        return {"matrix": None, "error": str(exc), **out}
+    return {"matrix": np.asarray(sol.K, dtype=float).tolist(), "riccati_residual": float(diag["residual"]), **out}
 
 
 def track_echo(track) -> dict:
