@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-from ..control import CONTROLLERS, SwitchingSettings
+from ..control import CONTROLLERS, K_FRUGAL_RHO, SwitchingSettings
 from ..model import ActuatorParams
 from ..metrics import comfort_indices
 from ..studies import case_json, run_case
 from ..track import resolve_track
-from ._common import (actuator, emit, energy_parent, finite, json_parent, positive, positive_int, track_meta,
-                      vehicle, vehicle_parent, weights_parent)
+from ._export import export
+from ._common import (INPUTS_KEY, actuator, emit, energy_parent, finite, inputs_echo, json_parent, positive,
+                      positive_int, track_meta, vehicle, vehicle_parent, weights_parent)
 
 
 def add_parser(sub):
@@ -33,6 +34,10 @@ def add_parser(sub):
     s.add_argument("--current-limit", type=positive, default=None, help="motor current limit (A), nonlinear option")
     s.add_argument("--substeps", type=positive_int, default=None,
                    help="refine the 0.25 m track grid (default 1 ideal, 4 electromechanical)")
+    s.add_argument("--out", default=None, help="folder for simulate.json, time_histories.csv and psd.csv (SI, the "
+                   "unit ends each column name: docs/outputs.md)")
+    s.add_argument("--force", action="store_true",
+                   help="replace an earlier export in --out (only once the new one is written)")
     s.set_defaults(func=run)
 
 
@@ -44,9 +49,15 @@ def _text(out, args, track, p) -> str:
              f"  RMS y_c  {r['yc']:8.2f}  y_c1 {r['yc1']:8.2f}  y_c2 {r['yc2']:8.2f}  y_ca {r['yca']:8.2f}  mm/s^2\n",
              f"  RMS psi_c {r['psic']:7.2f}  theta_c {r['thetac']:7.2f}  mrad/s^2\n",
              f"  max deflection: secondary {d['secondary_max_mm']:.2f} mm, primary {d['primary_max_mm']:.3f} mm\n"]
+    if "energy_electrical" in out:  # the actuator's energy first: the electrical one
+        e = out["energy_electrical"]
+        lines.append(f"  actuator W (electrical energy v_a i_a, mu {args.mu:g}): W {e['W']:.2f} J (E+ {e['E_plus']:.2f} J, "
+                     f"E- {e['E_minus']:.2f} J)\n")
     if "energy" in out:
         e = out["energy"]
-        lines.append(f"  energy eq (14) (eta {args.eta:g}, mu {args.mu:g}): E+ {e['E_plus']:.2f} J, "
+        what = ("eq (14) estimate from f_act, zdot (not the actuator's W)" if "energy_electrical" in out
+                else "energy eq (14)")
+        lines.append(f"  {what} (eta {args.eta:g}, mu {args.mu:g}): E+ {e['E_plus']:.2f} J, "
                      f"E- {e['E_minus']:.2f} J, W {e['W']:.2f} J\n")
     if "storage_J" in out:
         lines.append(f"  storage: final {out['final_storage_J']:.2f} J, max {out['max_storage_J']:.2f} J (E_th "
@@ -57,9 +68,9 @@ def _text(out, args, track, p) -> str:
         lines.append(f"  guard: ceiling {g['ceiling_J']:.2f} J, active {100 * g['time_share_active']:.1f} % of the run, "
                      f"max rise above E_th {g['max_rise_above_E_th_J']:.2f} J\n")
     if "energy_electrical" in out:
-        e, a = out["energy_electrical"], out["actuator"]
-        lines.append(f"  electrical energy v_a i_a (mu {args.mu:g}): E+ {e['E_plus']:.2f} J, E- {e['E_minus']:.2f} J, "
-                     f"W {e['W']:.2f} J; equivalent eta {100 * a['equivalent_eta']:.1f} %\n")
+        a = out["actuator"]
+        lines.append(f"  equivalent eta {100 * a['equivalent_eta']:.1f} % (the eta at which eq (14) gives the "
+                     f"actuator's W)\n")
         lines.append(f"  actuator: c_eq {a['c_eq']:.4g} N s/m, motor speed peak {a['peak_motor_speed_rpm']:.0f} rpm, "
                      f"torque rated (RMS) {a['rms_torque_Nm']:.3f} N m, peak {a['peak_torque_Nm']:.3f} N m, "
                      f"force tracking error {100 * a['force_tracking_error']:.2f} %\n")
@@ -70,6 +81,8 @@ def _text(out, args, track, p) -> str:
 
 
 def run(args) -> int:
+    if args.force and args.out is None:
+        raise ValueError("--force: replaces an earlier export in --out; give --out DIR (or drop --force)")
     p = vehicle(args)
     track = resolve_track(args.track)
     sw = SwitchingSettings(E_ini=args.E_ini, E_th=args.E_th, hysteresis_J=args.hysteresis, ramp_time_s=args.ramp_time,
@@ -79,13 +92,22 @@ def run(args) -> int:
         raise ValueError("--actuator electromechanical needs --controller lqr, switching or guarded")
     if not em and (args.voltage_limit is not None or args.current_limit is not None):
         raise ValueError("--voltage-limit/--current-limit need --actuator electromechanical")
+    act = (actuator(args) or ActuatorParams()) if em else None
     res = run_case(track, p, controller=CONTROLLERS[args.controller](), engine=args.engine, rho=args.rho,
-                   eta=args.eta, mu=args.mu, act=(actuator(args) or ActuatorParams()) if em else None,
+                   eta=args.eta, mu=args.mu, act=act,
                    substeps=args.substeps,
                    voltage_limit=args.voltage_limit, current_limit=args.current_limit, switching=sw)
     out = case_json(res)
     out["track"] = track_meta(track)
     if not res.controller.switching and not em and res.sim is not None:
         out["comfort"] = comfort_indices(res.sim)
+    gain = args.controller != "passive"
+    out[INPUTS_KEY] = inputs_echo(args, p=p, act=act if em else ("ideal" if gain else "passive"),
+                                  rho=args.rho if gain else False, tracks=[track],
+                                  eta=args.eta if gain else None, mu=args.mu if gain else None,
+                                  **({"weights_frugal": dict(zip(("rho1", "rho2", "rho3", "rho4"), K_FRUGAL_RHO))}
+                                     if res.controller.switching else {}))
+    if args.out is not None:
+        export(args, res, out)
     emit(out, args.json, _text(out, args, track, p))
     return 0
