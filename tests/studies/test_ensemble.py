@@ -162,14 +162,14 @@ def test_quantile_meets_its_share_on_128_fresh_realisations(chance_run):
 
 
 @pytest.mark.slow
-def test_quantile_rides_within_1pct_of_k_o_family_at_the_same_fresh_share(chance_run):
+def test_quantile_rides_within_1pct_of_k_o_family_at_the_same_fresh_share(chance_run, request):
     """At the share it delivers on the fresh realisations, the design rides within 1 % of (or better than)
     the member of K_o's family (rho4 alone varied) with the same share, tuned on those fresh realisations."""
     q, n, res, _ = chance_run
     e, fam = res["validation"]["ensemble"], res["paper_family_at_delivered_share"]
     assert fam["self_powered"] == e["self_powered"]
-    if q == 0.99 and fam["ensemble_ride_vs_member_pct"] > 1.0:
-        pytest.xfail(Q99_RIDE_GAP)  # the Must-show line that does not hold: reported, not loosened
+    if q == 0.99:  # the Must-show line that does not hold (#26 open): strict, so a pass is reported as XPASS
+        request.applymarker(pytest.mark.xfail(reason=Q99_RIDE_GAP, strict=True))
     assert fam["ensemble_ride_vs_member_pct"] <= 1.0
 
 
