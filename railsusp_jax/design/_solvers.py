@@ -73,7 +73,8 @@ def _finish(problem, ev: Evaluator, rec: Recorder, x, *, solver, converged, mess
 class StallRule:
     """The stopping rule's state over one run: a filter of (objective, max violation) pairs. An iterate improves where no earlier one is at least as good in both,
     that is where, against every filter entry (f_j, v_j), f < f_j - rtol |f_j| or v < v_j - vtol; the run
-    has stalled after ``iterations`` iterates in a row without improvement (None: never). A rejected trial
+    has stalled after ``iterations`` iterates in a row without improvement (None: never), once one iterate is
+    feasible (max violation within ``vtol``; until then the solver goes on to its own end). A rejected trial
     iterate (unstable loop) does not improve; an iterate equal to the one before (no step taken) is not
     counted."""
 
@@ -104,7 +105,10 @@ class StallRule:
             self.since = 0
         else:
             self.since += 1
-        return self.iterations is not None and self.since >= self.iterations
+        # a run with no feasible iterate yet never stalls: SLSQP's path through the infeasible region is not
+        # monotone (the electromechanical round trip stalled at max violation 0.011 after 3 such iterates)
+        feasible = any(p[1] <= self.vtol for p in self.points)
+        return self.iterations is not None and self.since >= self.iterations and feasible
 
     def best(self):
         """x of the best iterate: the least objective among those with a max violation within ``vtol`` (a

@@ -33,6 +33,12 @@ def test_stall_rule_counts_iterates_without_improvement():
     s3.update(x, 1.0, 0.5)
     s3.update(x + 1, 2.0, 0.1)
     assert not s3.update(x + 2, 3.0, 0.2) and s3.best()[0] == 1.0  # None: never stalls
+    # no feasible iterate yet: no stall, however long nothing improves; the first feasible one may end it
+    s5 = StallRule(2, 1e-9, 1e-9)
+    s5.update(x, 1.0, 0.1)
+    assert not any(s5.update(x + k, 1.0, 0.2) for k in range(1, 6)) and s5.since == 5
+    assert s5.update(x + 6, 1.0, 0.0) is False and s5.update(x + 7, 1.0, 0.0) is False  # improved, then 1
+    assert s5.update(x + 8, 1.0, 0.0)
     # an iterate that rides better by spending a little (within FEASIBILITY_TOL, beyond vtol) is not the best
     s4 = StallRule(3, 1e-9, 1e-9)
     s4.update(x, 5.0, 0.0)
