@@ -116,11 +116,11 @@ def _study(args, label: str, call, text, inputs: dict | None = None, p=None) -> 
         return 3
     if inputs is not None:
         res[INPUTS_KEY] = inputs
-    rho = [res["design"][k] for k in ("rho1", "rho2", "rho3", "rho4")] if "rho4" in res.get("design", {}) else None
-    if p is not None and rho is not None:  # ensemble, spectral: the optimum's gain
+    if p is not None and "design" in res:  # ensemble, spectral (one optimum; a design map passes no p)
+        rho = [res["design"][k] for k in ("rho1", "rho2", "rho3", "rho4")]
         res["optimum_K"] = gain_echo(p, rho)
-    if getattr(args, "write_config", None) is not None and "design" in res:  # ensemble, spectral: rho only
-        write_config(args, p, actuator(args) or ActuatorParams(), rho, res)
+        if getattr(args, "write_config", None) is not None:
+            write_config(args, p, actuator(args) or ActuatorParams(), rho, res)
     emit(res, args.json, text(res))
     return 0
 
