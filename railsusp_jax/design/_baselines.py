@@ -16,9 +16,11 @@ from __future__ import annotations
 import dataclasses
 
 import equinox as eqx
+import jax.numpy as jnp
 import numpy as np
 
 from ._optimize import optimize
+from ._problem import AbstractProblem
 from ._solution import FEASIBILITY_TOL, OptimizationError
 from ._solvers import SLSQP, AbstractSolver
 from ._space import DesignSpace
@@ -55,14 +57,76 @@ class Baseline:
                 "message": self.message, "iterations": self.iterations}
 
 
+class OnLine(AbstractProblem):
+    """``base`` restricted to its coordinate ``index``, the others held at ``x_base``: the same measures,
+    constraints and reports, evaluated by the base problem's compiled programs (nothing compiles anew:
+    the Jacobian is the base's, its column ``index``)."""
+
+    base: AbstractProblem
+    space: DesignSpace
+    x_base: np.ndarray
+    index: int = eqx.field(static=True)
+
+    budget = property(lambda self: self.base.budget)
+    limits = property(lambda self: self.base.limits)
+    actuator = property(lambda self: self.base.actuator)
+    store = property(lambda self: self.base.store)
+    p = property(lambda self: self.base.p)
+    tracks = property(lambda self: getattr(self.base, "tracks", ()))
+    track_names = property(lambda self: self.base.track_names)
+    values_from_jacobian = property(lambda self: self.base.values_from_jacobian)
+
+    def embed(self, x):
+        """The base problem's design of line point x (traceable)."""
+        return jnp.asarray(self.x_base).at[self.index].set(jnp.asarray(x)[0])
+
+    def _host(self, x) -> np.ndarray:
+        xb = np.array(self.x_base, dtype=float)
+        xb[self.index] = float(np.asarray(x, dtype=float).reshape(-1)[0])
+        return xb
+
+    def measures(self, x):
+        return self.base.measures(self.embed(x))
+
+    def from_measures(self, m):
+        return self.base.from_measures(m)
+
+    def constraint_names(self) -> list[str]:
+        return self.base.constraint_names()
+
+    def compiled_vector(self, x):
+        return self.base.compiled_vector(self._host(x))
+
+    def compiled_jacobian(self, x):
+        v, jac = self.base.compiled_jacobian(self._host(x))
+        return v, np.asarray(jac)[:, [self.index]]
+
+    def compiled_evaluation(self, x):
+        return self.base.compiled_evaluation(self._host(x))
+
+    def report(self, x, evaluation=None) -> dict:
+        return self.base.report(self._host(x), evaluation)
+
+    def describe(self, x) -> dict:
+        return self.base.describe(self._host(x))
+
+
 def family_problem(problem):
     """``problem`` with rho4 its only design variable: the space's fixed and start values (K_o's weights
-    by default, the space's actuator) and, where rho4 is free in ``problem``, its bounds."""
+    by default, the space's actuator) and, where rho4 is free in ``problem``, its bounds. Where
+    ``problem``'s own start is that line's K_o point (rho4 free, nothing clipped into its bounds), the
+    family runs on ``problem``'s compiled programs (:class:`OnLine`); otherwise it is a problem of its own."""
     space = problem.space
     bounds = {"rho4": space.bounds[space.names.index("rho4")]} if "rho4" in space.names else None
     line = DesignSpace.create(("rho4",), rho=space.rho, actuator=space.actuator, bounds=bounds,
                               tie_back_emf=space.tie_back_emf)
-    return eqx.tree_at(lambda q: q.space, problem, line)
+    own = eqx.tree_at(lambda q: q.space, problem, line)
+    if "rho4" not in space.names:
+        return own
+    on = OnLine(problem, line, np.asarray(space.x0(), dtype=float), space.names.index("rho4"))
+    a, b = on.describe(line.x0()), own.describe(line.x0())
+    same = a.keys() == b.keys() and all(np.isclose(a[k], b[k], rtol=1e-12, atol=0.0) for k in a)
+    return on if same else own
 
 
 def _baseline(line, x, message: str, iterations: int = 0) -> Baseline:

@@ -109,8 +109,8 @@ class GuardedProblem(AbstractProblem):
         """Reverse mode: diffrax's checkpointed adjoint differentiates the loop in reverse only."""
         return self.reverse_jacobian(x)
 
-    def report(self, x, measures=None) -> dict:
+    def report(self, x, evaluation=None) -> dict:
         """Guarded y_ca (mm/s^2), final storage (J) and the largest rise above E_th (J)."""
-        m = self.compiled_measures(x) if measures is None else measures
+        m = (self.compiled_evaluation(x) if evaluation is None else evaluation)[0]
         return {"objective": 1e3 * float(m["yca"]), "final_storage_J": float(m["final_storage_J"]),
                 "max_rise_J": float(m["max_storage_J"]) - float(self.settings.E_th)}

@@ -161,7 +161,13 @@ def problem_programs(prefix: str, compiler_options: dict | None = None) -> tuple
     itself, so its static fields are the program's compile-time key and its arrays the arguments."""
     return (Program(f"{prefix}_vector", lambda prob, x: prob.vector(x), compiler_options),
             Program(f"{prefix}_jacobian", lambda prob, x: prob.jacobian(x), compiler_options),
-            Program(f"{prefix}_measures", lambda prob, x: prob.measures(x), compiler_options))
+            Program(f"{prefix}_measures", lambda prob, x: prob.evaluation(x), compiler_options))
+
+
+def _design_arg(x):
+    """x as a compiled program's argument: a float64 host array (never weakly typed: one compiled program
+    whatever the caller passes), or the caller's tracer."""
+    return x if isinstance(x, jax.core.Tracer) else np.asarray(x, dtype=np.float64)
 
 
 def _digest(tree) -> str:
@@ -177,7 +183,7 @@ class AbstractProblem(eqx.Module):
     Subclasses give :meth:`measures` (SI), :meth:`from_measures` -> (objective, c),
     :meth:`constraint_names`, :meth:`report` and the fields ``space`` and ``budget``."""
 
-    #: (vector, jacobian, measures) programs of the class (see :func:`_programs`)
+    #: (vector, jacobian, evaluation) programs of the class (see :func:`problem_programs`)
     _programs: ClassVar[tuple] = ()
     #: take values from the Jacobian program too (one program to compile instead of two: for problems
     #: whose solves are short next to their compilation)
@@ -196,7 +202,7 @@ class AbstractProblem(eqx.Module):
         """Names of the entries of c."""
 
     @abc.abstractmethod
-    def report(self, x, measures=None) -> dict:
+    def report(self, x, evaluation=None) -> dict:
         """JSON-ready values at x in the paper's units."""
 
     @property
@@ -210,6 +216,11 @@ class AbstractProblem(eqx.Module):
     def evaluate(self, x):
         """(objective, constraints): pure, jit/vmap/grad/jacfwd-able."""
         return self.from_measures(self.measures(x))
+
+    def evaluation(self, x):
+        """(measures, (objective, constraints)) of design x: what a report needs, in one pass."""
+        m = self.measures(x)
+        return m, self.from_measures(m)
 
     def vector(self, x):
         """[objective, c...] as one vector."""
@@ -234,15 +245,20 @@ class AbstractProblem(eqx.Module):
         """:meth:`vector` as one compiled program."""
         if self.values_from_jacobian:
             return self.compiled_jacobian(x)[0]
-        return self._programs[0](self, jnp.asarray(x, dtype=jnp.float64))
+        return self._programs[0](self, _design_arg(x))
 
     def compiled_jacobian(self, x):
         """:meth:`jacobian` as one compiled program."""
-        return self._programs[1](self, jnp.asarray(x, dtype=jnp.float64))
+        return self._programs[1](self, _design_arg(x))
 
     def compiled_measures(self, x):
         """:meth:`measures` as one compiled program."""
-        return self._programs[2](self, jnp.asarray(x, dtype=jnp.float64))
+        return self.compiled_evaluation(x)[0]
+
+    def compiled_evaluation(self, x):
+        """:meth:`evaluation` as one compiled program (measures, objective and constraints together: a
+        report needs no eager JAX operation)."""
+        return self._programs[2](self, _design_arg(x))
 
     def at(self, eta=None, mu=None, budget=None):
         """The same problem at another actuator eta, store mu or budget (J): arrays of the pytree, so
@@ -445,10 +461,11 @@ class CoDesignProblem(AbstractProblem):
         cs += self.actuator.global_constraints(m, L)
         return obj, jnp.concatenate(cs)
 
-    def report(self, x, measures=None) -> dict:
-        """JSON-ready per-track values in the paper's units (mm/s^2, mm, J)."""
-        m = self.compiled_measures(x) if measures is None else measures
-        obj, c = self.from_measures(m)
+    def report(self, x, evaluation=None) -> dict:
+        """JSON-ready per-track values in the paper's units (mm/s^2, mm, J); ``evaluation``: the
+        (measures, (objective, c)) of x where the caller has them (:meth:`evaluation`)."""
+        m, (obj, c) = self.compiled_evaluation(x) if evaluation is None else evaluation
+        m = {k: np.asarray(v) for k, v in m.items()}  # host values: no JAX dispatch per entry
         tracks = {}
         for j, name in enumerate(self.track_names):
             d = {"ride": {k: float(m[k][j]) * 1e3 for k in RIDE_KEYS},

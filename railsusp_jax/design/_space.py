@@ -188,8 +188,9 @@ class DesignSpace(eqx.Module):
         return b[:, 0], b[:, 1]
 
     def values(self, x) -> dict:
-        """Raw (SI) values of the free entries."""
-        return {nm: jnp.exp(x[i]) for i, nm in enumerate(self.names)}
+        """Raw (SI) values of the free entries (host arithmetic for a NumPy x: no JAX dispatch)."""
+        exp = np.exp if isinstance(x, np.ndarray) else jnp.exp
+        return {nm: exp(x[i]) for i, nm in enumerate(self.names)}
 
     def rho_of(self, x) -> jnp.ndarray:
         v = self.values(x)
@@ -225,7 +226,7 @@ class DesignSpace(eqx.Module):
             r[0] = r[2] = v["rho13"]
         out = {nm: float(r[i]) for i, nm in enumerate(RHO_NAMES)}  # host arithmetic: no JAX dispatch per call
         if actuator_entries or self.uses_actuator:
-            x = jnp.asarray(x)
+            x = np.asarray(x, dtype=float)
             act = self.actuator_of(x)
             for k, f in ACTUATOR_FIELDS.items():
                 out[k] = float(getattr(act, f))

@@ -137,9 +137,9 @@ class SpectralProblem(AbstractProblem):
                        (m["abscissa"] + L.stability_margin) * 10.0])
         return obj, c
 
-    def report(self, x, measures=None) -> dict:
+    def report(self, x, evaluation=None) -> dict:
         """Expected ride (mm/s^2), power rates (W), work ratio, peak strokes (mm) and the spectral abscissa (1/s)."""
-        m = self.compiled_measures(x) if measures is None else measures
+        m = (self.compiled_evaluation(x) if evaluation is None else evaluation)[0]
         return {"ride": {k: float(m[k]) * 1e3 for k in RIDE_KEYS}, "W_rate_W": float(m["W_rate"]),
                 "E_plus_rate_W": float(m["E_plus_rate"]), "E_minus_rate_W": float(m["E_minus_rate"]),
                 "W_ratio": float(m["W_norm"]),

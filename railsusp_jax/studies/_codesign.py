@@ -32,24 +32,21 @@ from ._batch import summarise
 from ._report import SYNTHETIC_NOTE, atomic_write_text, save_json, save_figure
 
 
-def _summary(prob, x_opt, x_paper):
-    return prob.measures(x_opt), prob.measures(x_paper), [summarise(simulate(passive(prob.p), t)) for t in prob.tracks]
+def _summary(prob, vprob, x_opt, x_paper):
+    probs = (prob,) if vprob is None else (prob, vprob)
+    return ([(q.evaluation(x_opt), q.evaluation(x_paper)) for q in probs],
+            [summarise(simulate(passive(q.p), t)) for q in probs for t in q.tracks])
 
 
-#: the optimum, the paper's design and the passive vehicle on every track: one compiled program
+#: the optimum and the paper's design (evaluations of the training and the validation problem) and the
+#: passive vehicle on every track: one compiled program
 _SUMMARY = Program("codesign_summary", _summary)
 
 
-def _per_track(m: dict, idx: slice) -> dict:
-    m = {k: np.asarray(v) for k, v in m.items()}  # host slices: no JAX dispatch
-    return {k: (v if v.ndim == 0 else v[idx]) for k, v in m.items()}
-
-
-def _track_blocks(problem, r, x_paper, validate, m_opt, m_pap, passive_rides):
+def _track_blocks(problem, vprob, r, x_paper, evaluations, passive_rides):
     """per_track and robustness blocks of the JSON (paper units)."""
-    nt = len(problem.tracks)
-    rep_opt = problem.report(r.x, measures=_per_track(m_opt, slice(0, nt)))
-    rep_paper = problem.report(x_paper, measures=_per_track(m_pap, slice(0, nt)))
+    rep_opt = problem.report(r.x, evaluations[0][0])
+    rep_paper = problem.report(x_paper, evaluations[0][1])
     per_track = {}
     for t in problem.tracks:
         o, pp, pas = rep_opt["per_track"][t.name], rep_paper["per_track"][t.name], passive_rides[t.name]
@@ -59,11 +56,10 @@ def _track_blocks(problem, r, x_paper, validate, m_opt, m_pap, passive_rides):
         o["synthetic"] = bool(getattr(t, "synthetic", False))
         per_track[t.name] = o
     robustness = {}
-    if validate:
-        vprob = eqx_replace_tracks(problem, validate)
-        v_opt = vprob.report(r.x, measures=_per_track(m_opt, slice(nt, None)))
-        v_pap = vprob.report(x_paper, measures=_per_track(m_pap, slice(nt, None)))
-        for t in validate:
+    if vprob is not None:
+        v_opt = vprob.report(r.x, evaluations[1][0])
+        v_pap = vprob.report(x_paper, evaluations[1][1])
+        for t in vprob.tracks:
             o = v_opt["per_track"][t.name]
             o["paper_design"] = v_pap["per_track"][t.name]
             o["self_powered"] = o["W_J"] <= 0.0
@@ -99,10 +95,11 @@ def run(problem: CoDesignProblem, solver: AbstractSolver | None = None, *, valid
     space, validate = problem.space, list(validate or [])
     x_paper = space.x0()
     # the optimum and the paper's design on the training and validation tracks in one compiled program
-    both = eqx_replace_tracks(problem, tuple(problem.tracks) + tuple(validate))
-    m_opt, m_pap, pas = _SUMMARY(both, np.asarray(r.x), np.asarray(x_paper))
-    passive_rides = {t.name: {k: float(s[k]) * 1e3 for k in RIDE_KEYS} for t, s in zip(both.tracks, pas)}
-    rep_opt, rep_paper, per_track, robustness = _track_blocks(problem, r, x_paper, validate, m_opt, m_pap,
+    vprob = eqx_replace_tracks(problem, validate) if validate else None
+    evaluations, pas = _SUMMARY(problem, vprob, np.asarray(r.x), np.asarray(x_paper))
+    all_tracks = tuple(problem.tracks) + tuple(validate)
+    passive_rides = {t.name: {k: float(s[k]) * 1e3 for k in RIDE_KEYS} for t, s in zip(all_tracks, pas)}
+    rep_opt, rep_paper, per_track, robustness = _track_blocks(problem, vprob, r, x_paper, evaluations,
                                                               passive_rides)
     res = {
         "design": r.design, "objective": r.objective, "constraints": r.constraints_json(),
@@ -128,7 +125,7 @@ def run(problem: CoDesignProblem, solver: AbstractSolver | None = None, *, valid
     res.update(baselines_json(problem, r.objective))
     if validate:
         res["robustness"] = robustness
-    if any(getattr(t, "synthetic", False) for t in both.tracks):
+    if any(getattr(t, "synthetic", False) for t in all_tracks):
         res["note"] = SYNTHETIC_NOTE
     if out is not None:
         write_outputs(Path(out), res)

@@ -49,6 +49,50 @@ def test_optimum_is_at_least_as_good_as_the_family(case):
     assert set(js) >= {"rho4", "objective_mm_s2", "W_J", "feasible"}
 
 
+def test_family_runs_on_the_problems_own_programs(case, params, short_track):
+    """Where rho4 is free and the start is K_o's point, the family is the problem restricted to its rho4
+    coordinate (OnLine): the same values and Jacobian column as a rho4-only problem of its own, and its solve
+    compiles nothing after the problem's own solve (counted with jax_log_compiles)."""
+    import logging
+
+    import equinox as eqx
+    import jax
+
+    from railsusp_jax.design._baselines import OnLine
+    from railsusp_jax.design._space import DesignSpace
+
+    prob, r, b = case
+    line = family_problem(prob)
+    assert isinstance(line, OnLine)
+    own = eqx.tree_at(lambda q: q.space, prob, DesignSpace.create(("rho4",), bounds={"rho4": prob.space.bounds[-1]}))
+    x = np.log([2.5e-11])
+    (v1, j1), (v2, j2) = line.compiled_jacobian(x), own.compiled_jacobian(x)
+    np.testing.assert_allclose(np.asarray(v1), np.asarray(v2), rtol=1e-11, atol=1e-13)
+    np.testing.assert_allclose(np.asarray(j1), np.asarray(j2), rtol=1e-8, atol=1e-11)
+    assert line.describe(x) == pytest.approx(own.describe(x), rel=1e-12)
+    seen = []
+
+    class Count(logging.Handler):
+        def emit(self, rec):
+            if rec.getMessage().startswith("Compiling"):
+                seen.append(rec.getMessage().split()[1])
+
+    h, log = Count(), logging.getLogger("jax")
+    log.addHandler(h)
+    try:
+        with jax.log_compiles(True):
+            fam = optimize(line, SLSQP(strict=False))
+            line.report(fam.x)
+    finally:
+        log.removeHandler(h)
+    assert seen == []
+    assert fam.objective == pytest.approx(b["paper_family"].objective_mm_s2, rel=1e-12)
+    # a start clipped into user bounds is not K_o's point: the family is a problem of its own
+    clipped = CoDesignProblem((short_track,), params, DesignSpace.create(("rho1", "rho3", "rho4"),
+                                                                         bounds={"rho1": (0.02, 1.0)}))
+    assert not isinstance(family_problem(clipped), OnLine)
+
+
 @pytest.mark.slow
 def test_28t_40ms_case_converges_and_its_family_meets_the_constraint():
     """The #26 case: car body 28 t at 40 m/s on 3 km of German-low track (band 3-70 m, RMS 1.5 mm, seed 2),
