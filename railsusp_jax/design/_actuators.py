@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..control import close_loop
-from ..metrics import actuator_duty, electrical_energy, electrical_signals, energy, eq17_energy, ks_max
+from ..metrics import absmax, actuator_duty, electrical_energy, electrical_signals, energy, eq17_energy, ks_max
 from ..model._power import loss_coefficient
 
 RPM = 60.0 / (2.0 * np.pi)
@@ -106,18 +106,34 @@ class AbstractActuator(eqx.Module):
 
 
 class IdealActuator(AbstractActuator):
-    """The commanded force exactly, with the eq (14) energy law of loss coefficient ``eta`` (0 <= eta < 1)."""
+    """The commanded force exactly, with the eq (14) energy law of loss coefficient ``eta`` (0 <= eta < 1).
+
+    Constraints beyond the vehicle's: peak force |U_i| <= ``Limits.peak_force_N`` and peak mechanical power
+    |U_i zdot_i| <= ``Limits.peak_power_W`` (Table VI's motor through its screw, docs/conventions.md)."""
 
     eta: float = 0.35
     name: ClassVar[str] = "ideal"
     depends_on_eta: ClassVar[bool] = True
+    extra_constraints: ClassVar[tuple] = ("peak_force", "peak_power")
 
     def __check_init__(self):
         loss_coefficient("eta", self.eta, below_one=True)
 
     def track_measures(self, sim, space, x, store, width, limits):
         fl = energy(sim, self.eta, store.mu, width)
-        return {"W": fl.W, "W_norm": fl.W / (fl.E_plus - fl.E_minus), "W_exact": energy(sim, self.eta, store.mu).W}
+        U = jnp.stack([sim["U1"], sim["U2"]], 1)
+        P = U * jnp.stack([sim["zdot1"], sim["zdot2"]], 1)
+        r, m = limits.ks_rho, sim.mask
+        return {"W": fl.W, "W_norm": fl.W / (fl.E_plus - fl.E_minus), "W_exact": energy(sim, self.eta, store.mu).W,
+                "peak_force_ks": ks_max(U, limits.peak_force_N, r, m), "peak_power": absmax(P, m),
+                "peak_power_ks": ks_max(P, limits.peak_power_W, r, m)}
+
+    def constraints(self, m, L, peak):
+        return [(peak("peak_force", "peak_force_ks") - L.peak_force_N) / L.peak_force_N,
+                (peak("peak_power", "peak_power_ks") - L.peak_power_W) / L.peak_power_W]
+
+    def track_report(self, m, j):
+        return {"peak_power_W": float(m["peak_power"][j])}
 
     def at(self, eta):
         return eqx.tree_at(lambda a: a.eta, self, loss_coefficient("eta", eta))  # [0, 1]: see AbstractProblem.at

@@ -42,7 +42,8 @@ import numpy as np
 
 from .._programs import Program
 from ..control import lqr_design
-from ..metrics import DEFAULT_SUBSTEPS, RIDE_KEYS, ks_max, ride_indices, stability_measures
+from ..metrics import (DEFAULT_SUBSTEPS, RIDE_KEYS, absmax, curving_stroke, ks_max, quasi_static_stroke, ride_indices,
+                       stability_measures)
 from ..model import VehicleParams, active_plant
 from ..model._params import is_traced
 from ..model._power import loss_coefficient
@@ -94,6 +95,42 @@ class Limits:
     #: smooth, conservative by at most ln(samples)/ks_rho of the limit, see metrics.ks_max) or "max" (exact)
     peak_aggregate: str = "ks"
     ks_rho: float = 500.0
+    #: quasi-static curving (docs/conventions.md): steady lateral acceleration on car body and bogies, m/s^2
+    #: (1.0 m/s^2 ~ 153 mm cant deficiency: g D / 1500 mm); its settled secondary stroke plus the peak
+    #: dynamic stroke <= ``secondary_stroke_m`` (the ``curving_stroke`` constraint; 0 leaves it out)
+    lateral_acceleration_m_s2: float = 1.0
+    #: ideal actuator's peak force, N: Table VI's motor at its 3.58 N m peak torque through the screw pitch
+    #: n = 7.96e-4 m/rad (eq 16: f = T / n)
+    peak_force_N: float = 3.58 / 7.96e-4
+    #: ideal actuator's peak mechanical power |U zdot|, W: the motor's 3.58 N m peak torque at its
+    #: 3000 rpm maximum speed (Section IV), the corner of its rated envelope
+    peak_power_W: float = 3.58 * 3000.0 * 2.0 * np.pi / 60.0
+
+    def __post_init__(self):
+        for name in ("secondary_stroke_m", "primary_deflection_m", "motor_speed_rpm", "peak_torque_Nm",
+                     "rms_torque_Nm", "peak_force_N", "peak_power_W", "ks_rho"):
+            _check_limit(name, getattr(self, name), positive=True)
+        for name in ("lateral_acceleration_m_s2", "stability_margin", "min_damping_ratio"):
+            _check_limit(name, getattr(self, name), positive=False)
+        if self.peak_aggregate not in ("ks", "max"):
+            raise ValueError(f"Limits.peak_aggregate: expected 'ks' or 'max', got {self.peak_aggregate!r}")
+
+    @property
+    def curving(self) -> bool:
+        """Whether the quasi-static curving constraint is in the problem (a lateral acceleration > 0)."""
+        return self.lateral_acceleration_m_s2 > 0.0
+
+
+def _check_limit(name, value, positive: bool) -> None:
+    """A limit is a finite number, > 0 (``positive``) or >= 0; a ValueError naming it and its range."""
+    try:
+        v = float(value)
+        ok = not isinstance(value, (bool, str, bytes)) and np.isfinite(v) and (v > 0 if positive else v >= 0)
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        rng = "> 0" if positive else ">= 0"
+        raise ValueError(f"Limits.{name}: must be a finite number {rng}, got {value!r}")
 
 
 def parse_objective(spec: str) -> tuple:
@@ -351,7 +388,8 @@ class CoDesignProblem(AbstractProblem):
         return [t.name for t in self.tracks]
 
     def constraint_names(self) -> list[str]:
-        per = ["W", "secondary_stroke", "primary_deflection", *self.actuator.extra_constraints]
+        per = ["W", "secondary_stroke", "primary_deflection", *(["curving_stroke"] if self.limits.curving else []),
+               *self.actuator.extra_constraints]
         glob = ["stability", *self.actuator.extra_global]
         q = self.energy_quantile
         head = [] if q is None else [f"W_ratio_quantile[{q:g}]"]
@@ -365,12 +403,15 @@ class CoDesignProblem(AbstractProblem):
         sol = lqr_design(active_plant(self.p), self.space.rho_of(x))
         return self.actuator.loop(self.p, sol, self.space, x), sol
 
-    def _track_measures(self, x, track, system):
+    def _track_measures(self, x, track, system, settled):
         # the stability constraint and the evaluator's rejection of non-finite points check the design
         sim = simulate(system, track, substeps=self.substeps if self.actuator.substepped else 1, check=False)
         out = ride_indices(sim)
         L, r, m = self.limits, self.limits.ks_rho, sim.mask
-        out["secondary_ks"] = ks_max(jnp.stack([sim["z1"], sim["z2"]], 1), L.secondary_stroke_m, r, m)
+        Z = jnp.stack([sim["z1"], sim["z2"]], 1)
+        out["secondary_ks"] = ks_max(Z, L.secondary_stroke_m, r, m)
+        out.update(curving_measures(Z, settled, m, L))
+        out["peak_force"] = absmax(jnp.stack([sim["U1"], sim["U2"]], 1), m)
         out["primary_ks"] = ks_max(jnp.stack([sim[f"primary{i}"] for i in range(1, 5)], 1),
                                    L.primary_deflection_m, r, m)
         out.update(self.actuator.track_measures(sim, self.space, x, self.store, self.smooth_width, L))
@@ -379,15 +420,17 @@ class CoDesignProblem(AbstractProblem):
     def measures(self, x):
         """Per-track measures (SI; stacked over tracks) and the stability measures."""
         x = jnp.asarray(x)
-        system, _ = self.system(x)
+        system, sol = self.system(x)
+        settled = quasi_static_stroke(system, sol.plant.F_load, self.limits.lateral_acceleration_m_s2)
         if self.batch_tracks and len(self.tracks) > 1:
             t0 = self.tracks[0]
             stacked = Track(jnp.stack([t.distance for t in self.tracks]), jnp.stack([t.lateral for t in self.tracks]),
                             t0.spacing, "batch")
-            out = jax.vmap(lambda t: self._track_measures(x, t, system))(stacked)
+            out = jax.vmap(lambda t: self._track_measures(x, t, system, settled))(stacked)
         else:
-            per = [self._track_measures(x, t, system) for t in self.tracks]
+            per = [self._track_measures(x, t, system, settled) for t in self.tracks]
             out = {k: jnp.stack([d[k] for d in per]) for k in per[0]}
+        out["quasi_static_stroke"] = settled
         out["abscissa"], out["min_damping"] = stability_measures(system.A)
         return out
 
@@ -405,6 +448,8 @@ class CoDesignProblem(AbstractProblem):
             cs = [(jnp.mean(w) + _normal_quantile(q) * jnp.std(w, ddof=1))[None] * ENERGY_QUANTILE_SCALE]
         cs += [(pk("secondary_max", "secondary_ks") - L.secondary_stroke_m) / L.secondary_stroke_m,
                (pk("primary_max", "primary_ks") - L.primary_deflection_m) / L.primary_deflection_m]
+        if L.curving:
+            cs.append((pk("curving_max", "curving_ks") - L.secondary_stroke_m) / L.secondary_stroke_m)
         cs += self.actuator.constraints(m, L, pk)
         cs.append(((m["abscissa"] + L.stability_margin) * 10.0)[None])
         cs += self.actuator.global_constraints(m, L)
@@ -419,13 +464,31 @@ class CoDesignProblem(AbstractProblem):
             d = {"ride": {k: float(m[k][j]) * 1e3 for k in RIDE_KEYS},
                  "W_J": float(m["W"][j]), "W_exact_J": float(m["W_exact"][j]),
                  "secondary_stroke_mm": float(m["secondary_max"][j]) * 1e3,
-                 "primary_deflection_mm": float(m["primary_max"][j]) * 1e3}
+                 "primary_deflection_mm": float(m["primary_max"][j]) * 1e3,
+                 "curving_stroke_mm": float(m["curving_max"][j]) * 1e3, "peak_force_N": float(m["peak_force"][j])}
             d.update(self.actuator.track_report(m, j))
             tracks[name] = d
         names = self.constraint_names()
         return {"objective": float(obj), "constraints": {n: float(v) for n, v in zip(names, np.asarray(c))},
-                "per_track": tracks, "spectral_abscissa": float(m["abscissa"]),
+                "per_track": tracks, "curving": curving_report(m, self.limits),
+                "spectral_abscissa": float(m["abscissa"]),
                 "min_damping_ratio": float(m["min_damping"])}
+
+
+def curving_measures(Z, settled, mask, limits) -> dict:
+    """The curving stroke of one run (m): peak over both curve directions of the settled strokes ``settled``
+    plus the run's secondary strokes ``Z`` (samples x 2), exact (``curving_max``) and as a KS aggregate."""
+    S = jnp.abs(Z) + jnp.abs(settled)[None, :]
+    dyn = jnp.stack([absmax(Z[:, 0], mask), absmax(Z[:, 1], mask)])
+    return {"curving_max": curving_stroke(dyn, settled),
+            "curving_ks": ks_max(S, limits.secondary_stroke_m, limits.ks_rho, mask)}
+
+
+def curving_report(m, limits) -> dict:
+    """JSON ``curving``: the steady lateral acceleration (m/s^2) and the settled secondary strokes (mm)."""
+    return {"lateral_acceleration_m_s2": float(limits.lateral_acceleration_m_s2),
+            "quasi_static_stroke_mm": [float(v) * 1e3 for v in np.asarray(m["quasi_static_stroke"])],
+            "stroke_limit_mm": float(limits.secondary_stroke_m) * 1e3, "constrained": bool(limits.curving)}
 
 
 def check_losses(actuator, store) -> None:

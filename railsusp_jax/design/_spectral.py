@@ -28,12 +28,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..control import close_loop, lqr_design
-from ..metrics import RIDE_KEYS, expected_energy_rate, spectral_ride, stability_measures
+from ..metrics import (RIDE_KEYS, curving_stroke, expected_energy_rate, quasi_static_stroke, spectral_ride,
+                       stability_measures)
 from ..metrics import frequency
 from ..model import VehicleParams, active_plant
 from ..track import PSD_NAMES
 from ._actuators import IdealActuator, Store
-from ._problem import ENERGY_QUANTILE_SCALE, AbstractProblem, Limits, _objective, check_losses, problem_programs
+from ._problem import (ENERGY_QUANTILE_SCALE, AbstractProblem, Limits, _objective, check_losses, curving_report,
+                       problem_programs)
 from ._space import DesignSpace
 
 
@@ -109,7 +111,8 @@ class SpectralProblem(AbstractProblem):
 
     def constraint_names(self) -> list[str]:
         t = self.track_names[0]
-        return [f"W_ratio[{t}]", f"secondary_stroke[{t}]", f"primary_deflection[{t}]", "stability"]
+        curving = [f"curving_stroke[{t}]"] if self.limits.curving else []
+        return [f"W_ratio[{t}]", f"secondary_stroke[{t}]", f"primary_deflection[{t}]", *curving, "stability"]
 
     def measures(self, x):
         """Expected ride (RMS, SI), expected power rates (W), stroke sigmas (m) and stability measures."""
@@ -123,7 +126,10 @@ class SpectralProblem(AbstractProblem):
         fl = expected_energy_rate(system, St, om, self.actuator.eta, self.store.mu, H)
         out["W_rate"], out["E_plus_rate"], out["E_minus_rate"] = fl.W, fl.E_plus, fl.E_minus
         out["W_norm"] = fl.W / (fl.E_plus - fl.E_minus)
-        out["secondary_sigma"] = jnp.maximum(sd("z1"), sd("z2"))
+        out["secondary_sigmas"] = jnp.stack([sd("z1"), sd("z2")])
+        out["secondary_sigma"] = jnp.max(out["secondary_sigmas"])
+        out["quasi_static_stroke"] = quasi_static_stroke(system, sol.plant.F_load,
+                                                         self.limits.lateral_acceleration_m_s2)
         out["primary_sigma"] = jnp.max(jnp.stack([sd(f"primary{i}") for i in range(1, 5)]))
         out["abscissa"], out["min_damping"] = stability_measures(system.A)
         return out
@@ -131,9 +137,11 @@ class SpectralProblem(AbstractProblem):
     def from_measures(self, m):
         obj = sum(w * m[k] for k, w in self.objective) * 1e3
         L, k = self.limits, self.peak_factor
+        curving = [(curving_stroke(k * m["secondary_sigmas"], m["quasi_static_stroke"]) - L.secondary_stroke_m)
+                   / L.secondary_stroke_m] if L.curving else []
         c = jnp.stack([(m["W_norm"] + self.energy_margin) * ENERGY_QUANTILE_SCALE,
                        (k * m["secondary_sigma"] - L.secondary_stroke_m) / L.secondary_stroke_m,
-                       (k * m["primary_sigma"] - L.primary_deflection_m) / L.primary_deflection_m,
+                       (k * m["primary_sigma"] - L.primary_deflection_m) / L.primary_deflection_m, *curving,
                        (m["abscissa"] + L.stability_margin) * 10.0])
         return obj, c
 
@@ -145,4 +153,7 @@ class SpectralProblem(AbstractProblem):
                 "W_ratio": float(m["W_norm"]),
                 "secondary_stroke_peak_mm": self.peak_factor * float(m["secondary_sigma"]) * 1e3,
                 "primary_deflection_peak_mm": self.peak_factor * float(m["primary_sigma"]) * 1e3,
+                "curving_stroke_mm": float(curving_stroke(self.peak_factor * m["secondary_sigmas"],
+                                                          m["quasi_static_stroke"])) * 1e3,
+                "curving": curving_report(m, self.limits),
                 "spectral_abscissa": float(m["abscissa"])}

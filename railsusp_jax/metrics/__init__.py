@@ -5,6 +5,7 @@ Sperling), frequency-domain ride and expected energy, stability measures and mod
 from . import _comfort as comfort
 from . import _frequency as frequency
 from ._actuator import DEFAULT_SUBSTEPS, RAD_S_TO_RPM, ActuatorDuty, actuator_duty, c_eq_at_zero_energy
+from ._curving import curving_stroke, quasi_static_stroke
 from ._comfort import comfort_indices, continuous_comfort, sperling, wd, wd_weighted
 from ._energy import (EnergyFlows, Works, actuator_signals, cumulative_trapezoid, electrical_energy,
                       electrical_energy_history, electrical_from_works, electrical_signals, electrical_works, energy,

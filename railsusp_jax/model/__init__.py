@@ -6,7 +6,7 @@ from ._config import load_config, params_from_dict
 from ._params import PARAM_INFO, VehicleParams, validate, wheelset_offsets
 from ._plant import VEHICLE_OUTPUTS, ActivePlant, LTISystem, active_plant, passive
 from ._power import electrical_power_parts, eq14_power_parts, soft_pos
-from ._vehicle import DOF_BODY, DOF_NAMES, IDX, NQ, NX, VehicleModel, build_model, state_space
+from ._vehicle import DOF_BODY, DOF_NAMES, IDX, NQ, NX, VehicleModel, build_model, lateral_load, state_space
 
 __all__ = [
     "VehicleParams", "ActuatorParams", "load_config", "VehicleModel", "build_model", "state_space", "LTISystem", "active_plant",

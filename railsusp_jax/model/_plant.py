@@ -63,7 +63,9 @@ class LTISystem(eqx.Module):
 class ActivePlant(eqx.Module):
     """Open-loop active vehicle: xdot = A x + B u + F w, y = Cx x + Du u + Dw w (first 13 outputs).
 
-    ``G_secondary`` (2 x 17) maps q to the actuator strokes z_i."""
+    ``G_secondary`` (2 x 17) maps q to the actuator strokes z_i; ``F_load`` (34,) is the state
+    derivative of a steady lateral acceleration of 1 m/s^2 on car body and bogies ([0; M^-1 S_load],
+    1/s^2 per m/s^2 in the velocity rows: xdot = A x + B u + F w + F_load a_lat)."""
 
     A: jnp.ndarray
     B: jnp.ndarray
@@ -74,6 +76,7 @@ class ActivePlant(eqx.Module):
     G_secondary: jnp.ndarray
     speed: jnp.ndarray
     offsets: jnp.ndarray
+    F_load: jnp.ndarray
 
     def __iter__(self):  # (A, B, F, Cx, Du, Dw) unpacking
         return iter((self.A, self.B, self.F, self.Cx, self.Du, self.Dw))
@@ -122,5 +125,6 @@ def active_plant(p: VehicleParams, model: VehicleModel | None = None) -> ActiveP
     model = build_model(p) if model is None else model
     A, B, F = model.state_space(active=True)
     Cx, Du, Dw = _output_maps(model, A, B, F)
+    F_load = jnp.concatenate([jnp.zeros(NQ), model.S_load / jnp.diag(model.M)])  # M is diagonal
     return ActivePlant(A=A, B=B, F=F, Cx=Cx, Du=Du, Dw=Dw, G_secondary=model.G_secondary, speed=_speed(p),
-                       offsets=wheelset_offsets(p))
+                       offsets=wheelset_offsets(p), F_load=F_load)

@@ -63,7 +63,8 @@ class VehicleModel(eqx.Module):
     (-S_0), ``C_active`` damping without C_sy incl. creep damping (-S_1),
     ``C_passive`` = C_active + C_sy sum_i g_i g_i^T, ``S_u`` (17x2), ``S_w`` (17x4),
     ``G_secondary`` (2x17): z_i = G_secondary q, ``G_primary`` (4x17): primary
-    lateral deflections, ``l`` half bogie spacing (for y_c1,2).
+    lateral deflections, ``l`` half bogie spacing (for y_c1,2), ``S_load`` (17,): the generalised
+    force of a steady lateral acceleration per m/s^2 (kg; :func:`lateral_load`).
     """
 
     M: jnp.ndarray
@@ -77,6 +78,7 @@ class VehicleModel(eqx.Module):
     K_suspension: jnp.ndarray
     C_suspension_active: jnp.ndarray
     l: jnp.ndarray
+    S_load: jnp.ndarray
 
     def state_space(self, active: bool) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
         """(A, B, F) of eq (9): xdot = A x + B u + F w."""
@@ -86,6 +88,17 @@ class VehicleModel(eqx.Module):
         B = jnp.concatenate([jnp.zeros((NQ, 2)), Minv @ self.S_u])
         F = jnp.concatenate([jnp.zeros((NQ, 4)), Minv @ self.S_w])
         return A, B, F
+
+
+def lateral_load(p: VehicleParams) -> jnp.ndarray:
+    """Generalised force (17,) of a steady lateral acceleration of 1 m/s^2 (kg, i.e. N per m/s^2).
+
+    The quasi-static curving load (docs/conventions.md): the uncompensated centrifugal force
+    m a_lat at the centre of gravity of the car body and of each bogie frame, along y (the roll
+    and yaw coordinates are taken about the centres of gravity, so the force has no moment there).
+    The wheelsets' own share is carried by the rails (flange and gravitational stiffness, not in
+    the linear model) and is left out."""
+    return _vec({"y_c": p.car_body_mass, "y_t1": p.bogie_mass, "y_t2": p.bogie_mass})
 
 
 def build_model(p: VehicleParams) -> VehicleModel:
@@ -167,7 +180,7 @@ def build_model(p: VehicleParams) -> VehicleModel:
     C_passive = C + p.secondary_lateral_damping * (G_sec.T @ G_sec)
     return VehicleModel(M=M, K=K, C_active=C, C_passive=C_passive, S_u=S_u, S_w=S_w,
                         G_secondary=G_sec, G_primary=G_prim, K_suspension=K_susp,
-                        C_suspension_active=C_susp, l=jnp.asarray(l, dtype=jnp.float64))
+                        C_suspension_active=C_susp, l=jnp.asarray(l, dtype=jnp.float64), S_load=lateral_load(p))
 
 
 def state_space(p: VehicleParams, active: bool = False):

@@ -1,7 +1,10 @@
 """``railsusp optimize --design-map``: the best-ride (eta, mu) map by continuation, with its files.
 
 Writes ``design_map.csv`` (one row per grid point: eta, mu, the path parameter, best objective,
-the optimal design, how the point was obtained), ``design_map.json`` (the same, plus the
+the optimal design, how the point was obtained, and the facts of that point's design, each
+evaluated at the point itself: W (J, exact, the largest over the tracks), the peak dynamic and
+the quasi-static secondary strokes and their curving sum (mm), the peak actuator force (N) and
+whether a design variable sits at its bound), ``design_map.json`` (the same, plus the
 continuation nodes, every midpoint check, the measured interpolation error, K_o's work ratio and
 the optional independent checks) and ``design_map.png`` (contours of the best objective with the
 boundary inside which the paper's K_o is self-powered).
@@ -12,13 +15,60 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from .._outdir import writes_folder
+from .._programs import Program
 from ..design import SLSQP, Continuation, CoDesignProblem, OptimizationError, optimize
 from ..design._continuation import endpoint_vectors, work_ratio_bound
 from ..design._problem import ENERGY_SCALE_J
 from ._report import SYNTHETIC_NOTE, finite_or_none, save_figure, save_json, write_csv
+from ._sweep import run_batch
+
+
+#: per-point columns of the CSV (and ``point_facts`` of the JSON): name -> (measure, scale to the unit)
+POINT_FACTS = {"W_J": ("W_exact", 1.0), "secondary_stroke_mm": ("secondary_max", 1e3),
+               "quasi_static_stroke_mm": ("quasi_static", 1e3), "curving_stroke_mm": ("curving_max", 1e3),
+               "peak_force_N": ("peak_force", 1.0)}
+#: designs per call of the batched point program (one vmapped simulation; ~130 bytes per design and sample)
+POINT_CHUNK = 125
+#: a design variable within this distance (in log coordinates) of a bound is at the bound
+AT_BOUND_TOL = 1e-6
+
+
+def _points(problem, P):
+    """The facts of every row of P = [x (log design), eta, mu] (SI), one vmapped simulation per chunk:
+    the largest over the tracks of W (exact, J), the strokes (m) and the peak force (N)."""
+    n = problem.space.size
+
+    def one(row):
+        m = problem.at(eta=row[n], mu=row[n + 1]).measures(row[:n])
+        m = {**m, "quasi_static": jnp.max(jnp.abs(m["quasi_static_stroke"]))}
+        return {k: jnp.max(m[v]) for k, (v, _) in POINT_FACTS.items()}
+
+    return jax.vmap(one)(P)
+
+
+_POINTS = Program("design_map_points", _points)
+
+
+def point_facts(problem: CoDesignProblem, m) -> dict:
+    """Per grid point of the map ``m`` (arrays of its shape): the facts of :data:`POINT_FACTS` of the map's
+    design there, in their units (NaN where the point has no design), and ``at_bound``."""
+    X = np.asarray(m.x, dtype=float).reshape(-1, len(m.names))
+    E, U = np.meshgrid(m.etas, m.mus, indexing="ij")
+    ok = np.all(np.isfinite(X), axis=1)
+    P = np.column_stack([X, E.ravel(), U.ravel()])[ok]
+    out = {k: np.full(X.shape[0], np.nan) for k in POINT_FACTS}
+    if P.size:
+        got = run_batch(P, lambda b: _POINTS(problem, b), None, min(POINT_CHUNK, len(P)))
+        for k, (_, scale) in POINT_FACTS.items():
+            out[k][ok] = got[k] * scale
+    lo, hi = problem.space.log_bounds()
+    out["at_bound"] = np.any((X <= np.asarray(lo) + AT_BOUND_TOL) | (X >= np.asarray(hi) - AT_BOUND_TOL), axis=1)
+    return {k: v.reshape(m.objective.shape) for k, v in out.items()}
 
 
 def _ko_work_ratio(problem: CoDesignProblem):
@@ -73,6 +123,7 @@ def run_design_map(problem: CoDesignProblem, etas, mus, *, out=None, force: bool
     m = optimize(problem, Continuation(etas, mus, nodes=nodes, tol=tol),
                  callbacks=[lambda e: say(e["message"])])
     ko = _ko_work_ratio(problem)
+    facts = point_facts(problem, m)
     checks = _independent_checks(problem, m, check_points, seed, say) if check_points else []
     res = {
         "axis": m.axis, "axis_definition": ("r = (1 - mu)(1 - eta)/(1 + eta): W <= 0 iff A+/A- <= r (eq 14)"
@@ -89,6 +140,18 @@ def run_design_map(problem: CoDesignProblem, etas, mus, *, out=None, force: bool
         "solves": m.solves, "map_seconds": m.seconds, "seconds": time.time() - t0,
         "paper_design_work_ratio": {t: float(v) for t, v in zip(problem.track_names, ko)},
         "independent_checks": checks,
+        "point_facts": {k: [[(bool(v) if k == "at_bound" else finite_or_none(v)) for v in row] for row in a]
+                        for k, a in facts.items()},
+        "point_facts_definition": ("per grid point, of the map's design there: W_J the exact W (J, the largest over "
+                                   "the tracks), secondary_stroke_mm the peak dynamic secondary stroke, "
+                                   "quasi_static_stroke_mm the settled stroke under the steady lateral "
+                                   "acceleration, curving_stroke_mm their sum over both curve directions (mm), "
+                                   "peak_force_N the peak actuator force, at_bound: a design variable at its bound"),
+        "curving": {"lateral_acceleration_m_s2": float(problem.limits.lateral_acceleration_m_s2),
+                    "stroke_limit_mm": float(problem.limits.secondary_stroke_m) * 1e3,
+                    "constrained": bool(problem.limits.curving),
+                    "max_curving_stroke_mm": finite_or_none(np.nanmax(facts["curving_stroke_mm"]))
+                    if np.any(np.isfinite(facts["curving_stroke_mm"])) else None},
     }
     if checks:
         diffs = [c["relative_difference"] for c in checks if c["relative_difference"] is not None]
@@ -96,19 +159,21 @@ def run_design_map(problem: CoDesignProblem, etas, mus, *, out=None, force: bool
     if any(getattr(t, "synthetic", False) for t in problem.tracks):
         res["note"] = SYNTHETIC_NOTE
     if out is not None:
-        write_map(Path(out), res, m)
+        write_map(Path(out), res, m, facts)
     return res
 
 
-def write_map(out: Path, res: dict, m) -> None:
+def write_map(out: Path, res: dict, m, facts: dict | None = None) -> None:
     names = list(m.names)
+    cols = [*POINT_FACTS, "at_bound"] if facts is not None else []
     rows = []
     for i, e in enumerate(m.etas):
         for j, u in enumerate(m.mus):
             rows.append([float(e), float(u), float(m.s[i, j]), float(m.objective[i, j]),
                          *[float(m.design[nm][i, j]) for nm in names],
-                         "solved" if m.direct[i, j] else ("infeasible" if m.infeasible[i, j] else "interpolated")])
-    write_csv(out / "design_map.csv", ["eta", "mu", res["axis"], "objective", *names, "source"], rows)
+                         "solved" if m.direct[i, j] else ("infeasible" if m.infeasible[i, j] else "interpolated"),
+                         *[(int(facts[k][i, j]) if k == "at_bound" else float(facts[k][i, j])) for k in cols]])
+    write_csv(out / "design_map.csv", ["eta", "mu", res["axis"], "objective", *names, "source", *cols], rows)
     save_json(out / "design_map.json", res)
     plot_map(res, m, out / "design_map.png")
 
