@@ -101,6 +101,14 @@ def _map_text(res: dict) -> str:
              f"best objective {np.nanmin(obj):.4f} .. {np.nanmax(obj):.4f}; measured interpolation error <= "
              f"{res['interpolation_error_bound']:.2e} (relative); {res['directly_solved_points']} points solved "
              f"directly, {res['infeasible_points']} infeasible"]
+    cv, facts = res.get("curving"), res.get("point_facts")
+    if cv and facts:
+        nb = sum(bool(v) for row in facts["at_bound"] for v in row)
+        worst = cv["max_curving_stroke_mm"]
+        lines.append(f"curving (steady {cv['lateral_acceleration_m_s2']:g} m/s^2"
+                     + ("" if cv["constrained"] else ", not constrained") + "): largest settled + peak dynamic "
+                     f"stroke " + ("-" if worst is None else f"{worst:.2f}") + f" mm (limit "
+                     f"{cv['stroke_limit_mm']:g} mm); {nb} points with a design variable at its bound")
     if res["independent_checks"]:
         failed = sum(c["relative_difference"] is None for c in res["independent_checks"])
         worst = res["independent_checks_max_relative_difference"]

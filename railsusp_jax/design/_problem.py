@@ -430,7 +430,7 @@ class CoDesignProblem(AbstractProblem):
         else:
             per = [self._track_measures(x, t, system, settled) for t in self.tracks]
             out = {k: jnp.stack([d[k] for d in per]) for k in per[0]}
-        out["quasi_static_stroke"] = settled
+        out["quasi_static_stroke"] = jnp.broadcast_to(settled, (len(self.tracks), 2))  # tracks first, as every measure
         out["abscissa"], out["min_damping"] = stability_measures(system.A)
         return out
 
@@ -487,7 +487,7 @@ def curving_measures(Z, settled, mask, limits) -> dict:
 def curving_report(m, limits) -> dict:
     """JSON ``curving``: the steady lateral acceleration (m/s^2) and the settled secondary strokes (mm)."""
     return {"lateral_acceleration_m_s2": float(limits.lateral_acceleration_m_s2),
-            "quasi_static_stroke_mm": [float(v) * 1e3 for v in np.asarray(m["quasi_static_stroke"])],
+            "quasi_static_stroke_mm": [float(v) * 1e3 for v in np.asarray(m["quasi_static_stroke"]).reshape(-1, 2)[0]],
             "stroke_limit_mm": float(limits.secondary_stroke_m) * 1e3, "constrained": bool(limits.curving)}
 
 

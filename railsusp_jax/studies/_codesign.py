@@ -106,7 +106,9 @@ def run(problem: CoDesignProblem, solver: AbstractSolver | None = None, *, valid
         "objective_definition": " + ".join(f"{w:g} * {k}" for k, w in problem.objective)
                                 + " (mm/s^2 or mrad/s^2, mean over the tracks)",
         "constraint_convention": "c <= 0 feasible, normalised: W/10 J, stroke/60 mm, primary/10 mm, "
-                                 "speed/3000 rpm, torque/limit; stability 10*(max Re + margin)",
+                                 "speed/3000 rpm, torque/limit; stability 10*(max Re + margin); curving_stroke: "
+                                 "(settled + peak dynamic stroke)/limit - 1; peak_force, peak_power: value/limit - 1",
+        "curving": rep_opt.get("curving"),
         "free_variables": list(space.names), "scale_gauge": space.gauge,
         "bounds": {n: list(b) for n, b in zip(space.names, space.bounds)},
         "tracks": problem.track_names, "actuator_model": problem.actuator.name, "eta": problem.eta,

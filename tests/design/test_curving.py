@@ -90,16 +90,16 @@ def _settled_of(x):
 
 
 def test_settled_stroke_gradient_matches_central_differences():
-    # step study (relative error of the central difference in log rho_k vs jax.grad, worst of the 3 rho):
-    # h = 1e-2: 3.4e-5, 1e-3: 3.4e-7, 1e-4: 3.5e-9, 1e-5: 2.2e-10, 1e-6: 2.0e-9 (round-off beyond)
+    # step study (relative error of the central difference in log rho_k vs jax.grad, worst of the 3 rho, K_o):
+    # h = 1e-2: 1.5e-5, 1e-3: 1.5e-7, 1e-4: 1.5e-9, 1e-5: 1.7e-9, 1e-6: 1.1e-8, 1e-7: 3.2e-8 (round-off)
     x0 = jnp.asarray(_designs()[1][0])
     g = np.asarray(jax.grad(_settled_of)(x0))
-    h = 1e-5
+    h = 1e-4
     for k in range(x0.size):
         e = np.zeros(x0.size)
         e[k] = h
         fd = (float(_settled_of(x0 + e)) - float(_settled_of(x0 - e))) / (2 * h)
-        assert abs(g[k] - fd) <= 2e-8 * max(abs(fd), 1e-6), (k, g[k], fd)
+        assert abs(g[k] - fd) <= 1e-8 * abs(fd), (k, g[k], fd)
 
 
 @pytest.fixture(scope="module")
@@ -114,21 +114,22 @@ def test_curving_constraint_names_report_and_gradient(short_problem):
     for n in ("curving_stroke[short]", "peak_force[short]", "peak_power[short]"):
         assert n in names
     x0 = jnp.asarray(prob.space.x0())
-    rep = prob.report(x0)
+    rep = prob.report(x0)  # compiled measures
     d = rep["per_track"]["short"]
     qs = max(abs(v) for v in rep["curving"]["quasi_static_stroke_mm"])
     assert qs > 40.0  # K_o settles ~53 mm at 1 m/s^2
     assert d["curving_stroke_mm"] >= qs + 0.0 and d["curving_stroke_mm"] <= qs + d["secondary_stroke_mm"] + 1e-9
     assert d["peak_force_N"] > 0 and d["peak_power_W"] > 0
     k = names.index("curving_stroke[short]")
-    # step study (relative error of the central difference in log rho_1 vs the forward-mode Jacobian):
-    # h = 1e-3: 4.4e-6, 1e-4: 4.4e-8, 1e-5: 2.9e-9, 1e-6: 1.1e-7 (the KS aggregate is smooth: no sample kinks)
-    v, J = prob.jacobian(x0)
-    h = 1e-5
+    # step study (relative error of the central difference in log rho_k vs the forward-mode Jacobian, worst
+    # of the 3 rho, K_o; the KS aggregate is smooth): h = 1e-2: 1.6e-5, 1e-3: 1.6e-7, 1e-4: 3.0e-9,
+    # 1e-5: 1.2e-8, 1e-6: 3.2e-7 (round-off)
+    v, J = prob.compiled_jacobian(x0)
+    h = 1e-4
     for j in range(x0.size):
         e = jnp.zeros(x0.size).at[j].set(h)
-        fd = (float(prob.vector(x0 + e)[1 + k]) - float(prob.vector(x0 - e)[1 + k])) / (2 * h)
-        assert abs(float(J[1 + k, j]) - fd) <= 1e-6 * max(abs(fd), 1e-3), (j, float(J[1 + k, j]), fd)
+        fd = (float(prob.compiled_vector(x0 + e)[1 + k]) - float(prob.compiled_vector(x0 - e)[1 + k])) / (2 * h)
+        assert abs(float(J[1 + k, j]) - fd) <= 2e-8 * max(abs(fd), 1e-3), (j, float(J[1 + k, j]), fd)
 
 
 def test_no_curving_constraint_at_zero_acceleration_and_spectral_problem():
