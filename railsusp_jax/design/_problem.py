@@ -13,7 +13,10 @@ actuator strategy (:mod:`railsusp_jax.design` ``IdealActuator``, ``Eq17Actuator`
 
 Constraints, each normalised so that 1 is a large violation (per track unless noted):
 ``W <= budget`` (self-powered at budget 0; an inequality, so surplus harvest is kept),
-secondary stroke <= 60 mm, primary deflection <= 10 mm, and with the
+secondary stroke <= 60 mm, primary deflection <= 10 mm, the curving stroke (the settled secondary stroke
+under a steady lateral acceleration on car body and bogies plus the peak dynamic stroke, over both curve
+directions; ``Limits.lateral_acceleration_m_s2``, docs/conventions.md) <= 60 mm, with the ideal actuator
+peak force <= 4497 N and peak power <= 1125 W (Table VI's motor and screw), and with the
 electromechanical actuator peak motor speed <= 3000 rpm, peak torque <= 3.58 N m, RMS
 torque <= 0.93 N m (the paper's Section IV motor). Peak-valued constraints use a smooth
 Kreisselmeier-Steinhauser aggregate of the samples (``Limits.peak_aggregate``; an upper
