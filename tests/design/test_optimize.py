@@ -8,7 +8,7 @@ import pytest
 import railsusp_jax as rs
 from railsusp_jax.control import K_O_RHO
 from railsusp_jax.design import (SLSQP, AugmentedLagrangian, CoDesignProblem, DesignSpace, ElectromechanicalActuator,
-                                 GuardedProblem, optimize)
+                                 GuardedProblem, Limits, optimize)
 from railsusp_jax.studies._batch import lqr_study, passive_study
 from railsusp_jax.track import make_track
 
@@ -124,7 +124,11 @@ def test_electromechanical_design_self_powered_on_three_tracks(params, three_sho
     """mu = 15 %: one design (rho4, k_t, n) with W_elec <= 0 on all three tracks at once (200 m of each here;
     the full tracks with rho13, rho4, k_t, n, r_arm free: experiments/optimised.py and the README)."""
     space = DesignSpace.create(("rho4", "k_t", "n"))
-    prob = CoDesignProblem(three_short, params, space, actuator=ElectromechanicalActuator()).at(eta=0.35, mu=0.15)
+    # without the curving constraint (#26): at 1 m/s^2 the passive vehicle already needs 65.7 / 64.2 mm on the
+    # full sections 2 / 3 (settled 45.7 + dynamic), K_o 73.7 / 70.4 mm, over the 60 mm limit; with it no
+    # (rho4, k_t, n) design was found feasible here (W[section3-200m] 0.6 J over). This test is about W_elec.
+    prob = CoDesignProblem(three_short, params, space, actuator=ElectromechanicalActuator(),
+                           limits=Limits(lateral_acceleration_m_s2=0.0)).at(eta=0.35, mu=0.15)
     r = optimize(prob, SLSQP(maxiter=60, strict=False))
     rep = prob.report(r.x)
     assert r.max_violation < 1e-6
@@ -142,7 +146,10 @@ def test_stalled_line_search_is_restarted(params):
     """On the calibrated section2, SLSQP's line search stalls (mode 8) with W <= 0 met only to ~4e-5 J; the
     driver restarts from there instead of failing (this ended `railsusp reproduce` before the restart)."""
     space = DesignSpace.create(("rho1", "rho2", "rho3", "rho4"))
-    r = optimize(CoDesignProblem((rs.bundled_track("section2"),), params, space).at(eta=0.35, mu=0.0))
+    # without the curving constraint (#26): on section2 at 1 m/s^2 even the passive vehicle needs 65.7 mm (K_o
+    # 73.7 mm) of the 60 mm stroke, and no feasible LQR design was found with it; this test is about the restart
+    r = optimize(CoDesignProblem((rs.bundled_track("section2"),), params, space,
+                                 limits=Limits(lateral_acceleration_m_s2=0.0)).at(eta=0.35, mu=0.0))
     assert r.max_violation <= 1e-6 and r.kkt_residual < 1e-4
     assert "W[section2]" in r.active
 
