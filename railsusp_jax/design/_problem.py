@@ -483,7 +483,7 @@ def curving_measures(Z, settled, mask, limits) -> dict:
     plus the run's secondary strokes ``Z`` (samples x 2), exact (``curving_max``) and as a KS aggregate."""
     S = jnp.abs(Z) + jnp.abs(settled)[None, :]
     dyn = jnp.stack([absmax(Z[:, 0], mask), absmax(Z[:, 1], mask)])
-    return {"curving_max": curving_stroke(dyn, settled),
+    return {"curving_max": curving_stroke(dyn, settled), "secondary_max_each": dyn,
             "curving_ks": ks_max(S, limits.secondary_stroke_m, limits.ks_rho, mask)}
 
 

@@ -3,7 +3,7 @@
 Writes ``design_map.csv`` (one row per grid point: eta, mu, the path parameter, best objective,
 the optimal design, how the point was obtained, and the facts of that point's design, each
 evaluated at the point itself: W (J, exact, the largest over the tracks), the peak dynamic and
-the quasi-static secondary strokes and their curving sum (mm), the peak actuator force (N) and
+the quasi-static secondary strokes and their curving sum (mm; also per actuator), the peak actuator force (N) and
 whether a design variable sits at its bound), ``design_map.json`` (the same, plus the
 continuation nodes, every midpoint check, the measured interpolation error, K_o's work ratio and
 the optional independent checks) and ``design_map.png`` (contours of the best objective with the
@@ -31,7 +31,9 @@ from ._sweep import run_batch
 #: per-point columns of the CSV (and ``point_facts`` of the JSON): name -> (measure, scale to the unit)
 POINT_FACTS = {"W_J": ("W_exact", 1.0), "secondary_stroke_mm": ("secondary_max", 1e3),
                "quasi_static_stroke_mm": ("quasi_static", 1e3), "curving_stroke_mm": ("curving_max", 1e3),
-               "peak_force_N": ("peak_force", 1.0)}
+               "peak_force_N": ("peak_force", 1.0), "secondary_stroke1_mm": ("secondary_max1", 1e3),
+               "secondary_stroke2_mm": ("secondary_max2", 1e3), "quasi_static_stroke1_mm": ("quasi_static1", 1e3),
+               "quasi_static_stroke2_mm": ("quasi_static2", 1e3)}
 #: designs per call of the batched point program (one vmapped simulation; ~130 bytes per design and sample)
 POINT_CHUNK = 125
 #: a design variable within this distance (in log coordinates) of a bound is at the bound
@@ -45,7 +47,9 @@ def _points(problem, P):
 
     def one(row):
         m = problem.at(eta=row[n], mu=row[n + 1]).measures(row[:n])
-        m = {**m, "quasi_static": jnp.max(jnp.abs(m["quasi_static_stroke"]))}
+        qs, dyn = jnp.abs(m["quasi_static_stroke"][0]), jnp.max(m["secondary_max_each"], axis=0)  # per actuator
+        m = {**m, "quasi_static": jnp.max(qs), "quasi_static1": qs[0], "quasi_static2": qs[1],
+             "secondary_max1": dyn[0], "secondary_max2": dyn[1]}
         return {k: jnp.max(m[v]) for k, (v, _) in POINT_FACTS.items()}
 
     return jax.vmap(one)(P)
@@ -145,7 +149,7 @@ def run_design_map(problem: CoDesignProblem, etas, mus, *, out=None, force: bool
         "point_facts_definition": ("per grid point, of the map's design there: W_J the exact W (J, the largest over "
                                    "the tracks), secondary_stroke_mm the peak dynamic secondary stroke, "
                                    "quasi_static_stroke_mm the settled stroke under the steady lateral "
-                                   "acceleration, curving_stroke_mm their sum over both curve directions (mm), "
+                                   "acceleration (1, 2: per actuator, absolute), curving_stroke_mm their sum over both curve directions (mm), "
                                    "peak_force_N the peak actuator force, at_bound: a design variable at its bound"),
         "curving": {"lateral_acceleration_m_s2": float(problem.limits.lateral_acceleration_m_s2),
                     "stroke_limit_mm": float(problem.limits.secondary_stroke_m) * 1e3,

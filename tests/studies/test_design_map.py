@@ -25,7 +25,7 @@ CSV_FACTS = ("W_J", "secondary_stroke_mm", "quasi_static_stroke_mm", "curving_st
 
 
 def _numpy_settled_mm(p, plant_A, plant_B, K, a_lat):
-    """max_i |z_ss,i| (mm) of the ideal loop A - B K under a_lat on car body and bogies: numpy only."""
+    """(|z_ss,1|, |z_ss,2|) (mm) of the ideal loop A - B K under a_lat on car body and bogies: numpy only."""
     f = np.zeros(17)
     f[0], f[3], f[6] = p.car_body_mass, p.bogie_mass, p.bogie_mass  # y_c, y_t1, y_t2 (kg)
     m = np.array([p.car_body_mass, p.bogie_mass, p.bogie_mass])
@@ -37,7 +37,7 @@ def _numpy_settled_mm(p, plant_A, plant_B, K, a_lat):
     l, hcs, hts = p.bogie_pivot_half_spacing, p.body_cg_to_secondary_lateral, p.bogie_cg_to_secondary_lateral
     z1 = x[0] + l * x[1] - hcs * x[2] - hts * x[5] - x[3]
     z2 = x[0] - l * x[1] - hcs * x[2] - hts * x[8] - x[6]
-    return 1e3 * max(abs(z1), abs(z2))
+    return 1e3 * np.array([abs(z1), abs(z2)])
 
 
 @pytest.mark.slow
@@ -63,14 +63,19 @@ def test_design_map_50x50_keeps_every_point_within_the_curving_stroke(tmp_path):
     gains = jax.jit(jax.vmap(lambda x: lqr_design(plant, space.rho_of(x)).K))
     K = np.concatenate([np.asarray(gains(jnp.asarray(X[i:i + 250]))) for i in range(0, len(X), 250)])
     settled = np.array([_numpy_settled_mm(p, A, B, k, lim.lateral_acceleration_m_s2) for k in K])
-    dynamic = np.array([float(r["secondary_stroke_mm"]) for r in rows])
+    dynamic = np.array([[float(r[f"secondary_stroke{i}_mm"]) for i in (1, 2)] for r in rows])  # per actuator
     assert np.all(np.isfinite(settled)) and np.all(np.isfinite(dynamic))
-    # the map's own settled column is the same equilibrium
-    np.testing.assert_allclose([float(r["quasi_static_stroke_mm"]) for r in rows], settled, rtol=1e-7)
-    total = settled + dynamic  # >= the exact max_i (|z_ss,i| + peak_i): a stricter check
+    # the map's own settled columns are the same equilibrium
+    np.testing.assert_allclose([[float(r[f"quasi_static_stroke{i}_mm"]) for i in (1, 2)] for r in rows], settled,
+                               rtol=1e-7)
+    np.testing.assert_allclose([float(r["secondary_stroke_mm"]) for r in rows], dynamic.max(axis=1), rtol=1e-12)
+    # the peak over both curve directions of z_ss,i + z_i(t) is max_i (|z_ss,i| + max_t |z_i(t)|)
+    total = np.max(settled + dynamic, axis=1)
     limit_mm = lim.secondary_stroke_m * 1e3
     assert np.max(total) <= limit_mm, (np.max(total), rows[int(np.argmax(total))])
-    assert np.all([float(r["curving_stroke_mm"]) <= t + 1e-9 for r, t in zip(rows, total)])
+    np.testing.assert_allclose([float(r["curving_stroke_mm"]) for r in rows], total, rtol=1e-7)
+    dynamic = dynamic.max(axis=1)
+    settled = settled.max(axis=1)
     # the dynamic column itself, by independent runs at a few points
     track = bundled_track("section1")
     for i in np.random.default_rng(0).choice(len(rows), size=6, replace=False):
