@@ -22,13 +22,24 @@ import numpy as np
 import railsusp_jax as rs
 from railsusp_jax.control import K_O_RHO, SwitchingSettings
 from railsusp_jax.design import (SLSQP, AugmentedLagrangian, CoDesignProblem, DesignSpace, ElectromechanicalActuator,
-                                 GuardedProblem, IdealActuator, OptimizationError, Pareto, Store, optimize)
+                                 GuardedProblem, IdealActuator, Limits, OptimizationError, Pareto, Store, optimize)
 from railsusp_jax.studies import (TrackClass, md_table, passive_study, robustness_table, run_codesign, run_design_map,
                                   run_ensemble, save_figure, save_json, write_csv)
 from railsusp_jax.track import BUNDLED
 
 NAME = "optimised"
 TITLE = "Optimised vs paper - co-design at zero net energy (beyond the paper)"
+
+
+#: the paper's setting: tangent track, no quasi-static curving constraint (the per-track table and the
+#: electromechanical design; the map, the Pareto front and the ensemble keep the default 1.0 m/s^2)
+PAPER_SETTING = Limits(lateral_acceleration_m_s2=0.0)
+
+
+def _a_max(track_report):
+    """The design's largest steady lateral acceleration within the stroke limit, m/s^2 (None: unbounded)."""
+    a = track_report["curving_acceleration_limit_m_s2"]
+    return "unbounded" if a is None else a
 
 
 def _head(track, metres, name):
@@ -51,20 +62,27 @@ def run(out_dir, quick=False, progress=print):
     for n in (BUNDLED[:1] if quick else BUNDLED):
         progress(f"ideal actuator, eta 35 %, mu 0: optimising on {n}")
         others = [tracks[m] for m in BUNDLED if m != n] if n == "section1" else []
-        r = run_codesign(CoDesignProblem([tracks[n]], p, "rho", IdealActuator(eta=0.35), Store(mu=0.0)),
+        r = run_codesign(CoDesignProblem([tracks[n]], p, "rho", IdealActuator(eta=0.35), Store(mu=0.0),
+                                         limits=PAPER_SETTING),
                          validate=others, out=out_dir / f"ideal_{n}")
         per[n] = r
         t = r["per_track"][n]
         pas = passive_study(p, tracks[n])
-        rows.append([n, r["paper_design"]["per_track"][n]["ride"]["yca"], r["paper_design"]["per_track"][n]["W_J"],
-                     t["ride"]["yca"], t["W_J"], t["W_exact_J"], 100 * (1 - t["ride"]["yca"] / (float(pas["yca"]) * 1e3)),
-                     r["improvement_over_paper_pct"], ", ".join(r["active"]) or "-"])
+        ko = r["paper_design"]["per_track"][n]
+        rows.append([n, ko["ride"]["yca"], ko["W_J"], t["ride"]["yca"], t["W_J"], t["W_exact_J"],
+                     100 * (1 - t["ride"]["yca"] / (float(pas["yca"]) * 1e3)), r["improvement_over_paper_pct"],
+                     ", ".join(r["active"]) or "-", _a_max(ko), _a_max(t)])
     data["ideal"] = {n: {k: r[k] for k in ("design", "objective", "improvement_over_paper_pct", "kkt_residual",
                                            "active", "at_bounds")} for n, r in per.items()}
     md.append("**Ideal actuator, eta = 35 %, mu = 0, one design per track** (rho1..rho4 free; rho2 = 0.4 fixes the "
-              "redundant common scale of the weights: K(c rho) = K(rho)).\n")
+              "redundant common scale of the weights: K(c rho) = K(rho)). The paper's setting: tangent track, no "
+              "curving constraint (`Limits(lateral_acceleration_m_s2=0)`); the last two columns give the largest "
+              "steady lateral acceleration at which each design's settled plus peak dynamic secondary stroke stays "
+              "within 60 mm (1.0 m/s^2 = 153 mm cant deficiency, the default constraint of `railsusp optimize`; "
+              "below it the design needs a lower cant deficiency or a hold-off force in curves).\n")
     md.append(md_table(["track", "K_o y_ca (mm/s^2)", "K_o W (J)", "optimum y_ca", "optimum W (J, smoothed)",
-                        "optimum W (J, exact)", "vs passive (%)", "vs K_o (%)", "active"], rows))
+                        "optimum W (J, exact)", "vs passive (%)", "vs K_o (%)", "active", "K_o curving limit (m/s^2)",
+                        "optimum curving limit (m/s^2)"], rows))
     d1 = per["section1"]["design"]
     md.append(f"\nsection1 optimum: rho = ({d1['rho1']:.4g}, {d1['rho2']:.4g}, {d1['rho3']:.3g}, {d1['rho4']:.4g}); "
               f"KKT residual {per['section1']['kkt_residual']:.1e}; at bounds: "
@@ -145,18 +163,22 @@ def run(out_dir, quick=False, progress=print):
         em_vary, em_iter = "rho13,rho4,k_t,n,r_arm", 160
     progress(f"electromechanical, mu 15 %: one design for {len(em_tracks)} tracks (46-state loop)")
     try:
-        em = run_codesign(CoDesignProblem(em_tracks, p, em_vary, ElectromechanicalActuator(), Store(mu=0.15)),
+        em = run_codesign(CoDesignProblem(em_tracks, p, em_vary, ElectromechanicalActuator(), Store(mu=0.15),
+                                          limits=PAPER_SETTING),
                           SLSQP(maxiter=em_iter, strict=False), validate=[], out=out_dir / "electromechanical")
         erows = []
         for n, t in em["per_track"].items():
             pp = em["paper_design"]["per_track"][n]
             erows.append([n, t["passive_ride"]["yca"], pp["ride"]["yca"], pp["W_J"], pp["peak_motor_speed_rpm"],
-                          t["ride"]["yca"], t["W_J"], t["peak_motor_speed_rpm"], t["improvement_over_passive_pct"]["yca"]])
+                          t["ride"]["yca"], t["W_J"], t["peak_motor_speed_rpm"], t["improvement_over_passive_pct"]["yca"],
+                          _a_max(t)])
         md.append(f"\n**Electromechanical actuator, mu = 15 %, one design for all three tracks** (free: {em_vary}; "
                   "k_e = k_t; PI gains pi_kp, pi_ki as Table VI; limits 3000 rpm, 3.58 N m peak, 0.93 N m RMS, least "
-                  "damping ratio 0.003):\n")
+                  "damping ratio 0.003; the paper's setting, no curving constraint: the last column gives the "
+                  "design's curving limit):\n")
         md.append(md_table(["track", "passive y_ca", "paper y_ca", "paper W_elec (J)", "paper peak rpm", "optimum y_ca",
-                            "optimum W_elec (J)", "optimum peak rpm", "optimum vs passive (%)"], erows))
+                            "optimum W_elec (J)", "optimum peak rpm", "optimum vs passive (%)",
+                            "optimum curving limit (m/s^2)"], erows))
         de = em["design"]
         md.append(f"\nDesign: k_t = {de['k_t']:.4g} N m/A, n = {de['n']:.4g} m/rad, r_arm = {de['r_arm']:.4g} ohm, "
                   f"c_eq = {de['c_eq']:.4g} N s/m, rho1 = {de['rho1']:.4g}, rho3 = {de['rho3']:.4g}, rho4 = {de['rho4']:.4g}; active: "
@@ -219,7 +241,12 @@ def run(out_dir, quick=False, progress=print):
                                               "interpolation_error_bound", "directly_solved_points",
                                               "independent_checks", "paper_design_work_ratio")}
     ko_r = max(dm["paper_design_work_ratio"].values())
-    md.append(f"\n**Design map** ({dm_track.name}, {n_grid} x {n_grid} (eta, mu), ideal actuator, rho free): with "
+    cv = dm.get("curving") or {}
+    md.append(f"\n**Design map** ({dm_track.name}, {n_grid} x {n_grid} (eta, mu), ideal actuator, rho free, with the "
+              f"curving constraint at {cv.get('lateral_acceleration_m_s2', 0):g} m/s^2 and the peak force and power "
+              f"limits; largest settled + peak dynamic stroke over the grid "
+              + ("-" if cv.get("max_curving_stroke_mm") is None else f"{cv['max_curving_stroke_mm']:.1f}")
+              + f" mm of {cv.get('stroke_limit_mm', 60):g}): with "
               "W = (1 + eta) A+ - (1 - mu)(1 - eta) A-, W <= 0 is A+/A- <= r(eta, mu) = (1 - mu)(1 - eta)/(1 + eta) "
               "and nothing else depends on (eta, mu), so the map is one curve y*(r): "
               f"{dm['solves']} SLSQP solves along r (two warm-started sweeps, midpoint checks, bisection at the kink "

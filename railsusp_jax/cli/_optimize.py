@@ -8,14 +8,14 @@ from pathlib import Path
 import numpy as np
 
 from ..design import (SLSQP, AugmentedLagrangian, CoDesignProblem, DesignSpace, ElectromechanicalActuator,
-                      Eq17Actuator, IdealActuator, OptimizationError, SpectralProblem, Store, TrustConstr)
+                      Eq17Actuator, IdealActuator, Limits, OptimizationError, SpectralProblem, Store, TrustConstr)
 from ..model import ActuatorParams, dump_config
 from ..studies import run_codesign, run_design_map, run_ensemble, run_spectral_design
 from ..studies._ensemble import TrackClass
 from ..track import BUNDLED, PSD_NAMES, resolve_track
 from .._fileio import atomic_write_text
 from ._common import (INPUTS_KEY, SPECTRAL_BAND_M, actuator, emit, finite, gain_echo, inputs_echo, json_parent,
-                      nonneg_int, parse_band, positive, positive_int, tool_echo, track_meta, unit_interval, vehicle,
+                      nonneg, nonneg_int, parse_band, positive, positive_int, tool_echo, track_meta, unit_interval, vehicle,
                       vehicle_parent, weights)
 
 
@@ -34,6 +34,10 @@ def add_parser(sub):
     o.add_argument("--bounds", default=None, help="NAME=LO:HI,... (raw units) overriding the default bounds")
     o.add_argument("--objective", default="yca", help="ride index or weighted sum, e.g. yca or yca:1,psic:0.5")
     o.add_argument("--budget", type=finite, default=0.0, help="energy budget: W <= BUDGET J on every track")
+    o.add_argument("--lateral-acceleration", type=nonneg, default=1.0, metavar="M_S2",
+                   help="steady lateral acceleration in curves on car body and bogies, m/s^2 (default 1.0: 153 mm "
+                        "cant deficiency): the settled secondary stroke plus the peak dynamic stroke must stay "
+                        "within 60 mm; 0 drops the curving constraint (docs/conventions.md)")
     o.add_argument("--method", default="SLSQP", choices=["SLSQP", "trust-constr", "auglag"])
     o.add_argument("--maxiter", type=positive_int, default=200)
     o.add_argument("--validate", default=None,
@@ -99,28 +103,31 @@ def echo_of(args, p, tracks=(), **more) -> dict:
 
 
 def _study(args, label: str, call, text, inputs: dict | None = None, p=None) -> int:
-    """Run ``call(progress)`` with progress lines on stderr (unless --quiet); Ctrl-C exits 130, a numerical
-    failure 3 with a one-line message; the result, with its ``inputs`` echo, is printed by ``text`` (or as JSON)
-    and, with --write-config, the optimum's weights written for the vehicle ``p``."""
+    """Run ``call(progress, annotate)`` with progress lines on stderr (unless --quiet); Ctrl-C exits 130, a
+    numerical failure 3 with a one-line message; ``annotate`` adds the ``inputs`` echo (and the optimum's gain)
+    to the result before the study writes its files; the result is printed by ``text`` (or as JSON) and, with
+    --write-config, the optimum's weights written for the vehicle ``p``."""
     def progress(msg):
         if not args.quiet:
             print(f"  {msg}", file=sys.stderr, flush=True)
 
+    def annotate(res):  # before the study writes its files: they carry the echo too
+        if inputs is not None:
+            res[INPUTS_KEY] = inputs
+        if p is not None and "design" in res:  # ensemble, spectral (one optimum; a design map passes no p)
+            res["optimum_K"] = gain_echo(p, [res["design"][k] for k in ("rho1", "rho2", "rho3", "rho4")])
+
     try:
-        res = call(progress)
+        res = call(progress, annotate)
     except KeyboardInterrupt:
         print(f"railsusp: {label} interrupted (nothing written)", file=sys.stderr)
         return 130
     except (OptimizationError, RuntimeError, FloatingPointError) as exc:
         print(f"railsusp: error: {exc}", file=sys.stderr)
         return 3
-    if inputs is not None:
-        res[INPUTS_KEY] = inputs
-    if p is not None and "design" in res:  # ensemble, spectral (one optimum; a design map passes no p)
-        rho = [res["design"][k] for k in ("rho1", "rho2", "rho3", "rho4")]
-        res["optimum_K"] = gain_echo(p, rho)
-        if getattr(args, "write_config", None) is not None:
-            write_config(args, p, actuator(args) or ActuatorParams(), rho, res)
+    if p is not None and "design" in res and getattr(args, "write_config", None) is not None:
+        write_config(args, p, actuator(args) or ActuatorParams(),
+                     [res["design"][k] for k in ("rho1", "rho2", "rho3", "rho4")], res)
     emit(res, args.json, text(res))
     return 0
 
@@ -341,7 +348,12 @@ def space_of(args) -> DesignSpace:
 def problem_of(args, p, tracks, **kw) -> CoDesignProblem:
     """The co-design problem the options describe."""
     return CoDesignProblem(tuple(tracks), p, space_of(args), ACTUATORS[args.actuator](args), Store(mu=args.mu),
-                           objective=args.objective, **kw)
+                           objective=args.objective, limits=limits_of(args), **kw)
+
+
+def limits_of(args) -> Limits:
+    """The constraint limits the options set (the curving case's lateral acceleration)."""
+    return Limits(lateral_acceleration_m_s2=args.lateral_acceleration)
 
 
 def _design_map(args, p, tracks) -> int:
@@ -359,9 +371,9 @@ def _design_map(args, p, tracks) -> int:
         raise ValueError(f"--design-map: the {args.actuator} actuator's energy W = E+ - (1 - mu) E- does not "
                          "depend on eta; give mu=LO:HI:N only")
     problem = problem_of(args, p, tracks)
-    return _study(args, "design map", lambda progress: run_design_map(
+    return _study(args, "design map", lambda progress, annotate: run_design_map(
         problem, grid["eta"], grid["mu"], out=args.out, force=args.force, check_points=args.check_points,
-        seed=args.seed, nodes=args.map_nodes, tol=args.map_tol, progress=progress), _map_text,
+        seed=args.seed, nodes=args.map_nodes, tol=args.map_tol, progress=progress, annotate=annotate), _map_text,
         echo_of(args, p, tracks))
 
 
@@ -375,12 +387,12 @@ def _ensemble(args, p) -> int:
     if args.design_map is not None:
         raise ValueError("--ensemble and --design-map: one at a time")
     tc = parse_ensemble(args.ensemble)
-    return _study(args, "ensemble design", lambda progress: run_ensemble(
+    return _study(args, "ensemble design", lambda progress, annotate: run_ensemble(
         tc, p, space=DesignSpace.from_spec(args.vary, None, args.bounds, rho=weights(args)),
         actuator=IdealActuator(eta=args.eta),
-        store=Store(mu=args.mu), objective=args.objective, constraint=args.ensemble_constraint,
+        store=Store(mu=args.mu), objective=args.objective, limits=limits_of(args), constraint=args.ensemble_constraint,
         validation=args.validate_realisations, solver=SLSQP(maxiter=args.maxiter), out=args.out, force=args.force,
-        progress=progress), ensemble_text, echo_of(args, p, track_class=tc.to_dict()), p)
+        progress=progress, annotate=annotate), ensemble_text, echo_of(args, p, track_class=tc.to_dict()), p)
 
 
 def _spectral(args, p) -> int:
@@ -393,10 +405,11 @@ def _spectral(args, p) -> int:
     space = DesignSpace.from_spec(args.vary, None, args.bounds, rho=weights(args))
     problem = SpectralProblem(args.psd, args.band, args.rms, p, space,
                               IdealActuator(eta=args.eta), Store(mu=args.mu), objective=args.objective,
+                              limits=limits_of(args),
                               points=args.points, energy_margin=args.energy_margin)
-    return _study(args, "spectral design", lambda progress: run_spectral_design(
+    return _study(args, "spectral design", lambda progress, annotate: run_spectral_design(
         problem, check=args.check_realisations, length_m=args.check_length, solver=SLSQP(maxiter=args.maxiter),
-        out=args.out, force=args.force, progress=progress), spectral_text, echo_of(args, p), p)
+        out=args.out, force=args.force, progress=progress, annotate=annotate), spectral_text, echo_of(args, p), p)
 
 
 def _validation(args, names) -> list:
@@ -467,9 +480,16 @@ def run(args) -> int:
             print(f"  iter {e['iteration']:3d}: objective {e['objective']:.6f}, max violation "
                   f"{e['max_violation']:.2e} ({e['seconds']:.1f} s)", file=sys.stderr, flush=True)
 
+    def annotate(res):  # before run_codesign writes optimize.json: the file carries the echo too
+        for t in tracks:
+            res["per_track"][t.name]["track"] = track_meta(t)
+        res[INPUTS_KEY] = echo_of(args, p, [*tracks, *validate])
+        x = np.asarray(res["x"], dtype=float)
+        res["optimum_K"] = gain_echo(p, np.asarray(problem.space.rho_of(x)))  # the optimum's u = -K x (inputs.K: start)
+
     try:
         res = run_codesign(problem, solver_of(args), validate=validate, out=args.out, resume=args.resume,
-                           force=args.force, callbacks=[progress])
+                           force=args.force, callbacks=[progress], annotate=annotate)
     except KeyboardInterrupt:
         if args.out and args.force:  # the forced run was staged: the folder is as it was
             where = f"; {args.out} is left as it was (--force replaces it only when the run finishes)"
@@ -480,11 +500,7 @@ def run(args) -> int:
     except (OptimizationError, RuntimeError, FloatingPointError) as exc:
         print(f"railsusp: error: {exc}", file=sys.stderr)
         return 3
-    for t in tracks:
-        res["per_track"][t.name]["track"] = track_meta(t)
-    res[INPUTS_KEY] = echo_of(args, p, [*tracks, *validate])
     x = np.asarray(res["x"], dtype=float)
-    res["optimum_K"] = gain_echo(p, np.asarray(problem.space.rho_of(x)))  # the optimum's u = -K x (inputs.K: start)
     if args.write_config is not None:
         write_config(args, p, problem.space.actuator_of(x), np.asarray(problem.space.rho_of(x)), res)
     emit(res, args.json, summary_text(res))

@@ -476,7 +476,8 @@ class CoDesignProblem(AbstractProblem):
         """Per-track measures (SI; stacked over tracks) and the stability measures."""
         x = jnp.asarray(x)
         system, sol = self.system(x)
-        settled = quasi_static_stroke(system, sol.plant.F_load, self.limits.lateral_acceleration_m_s2)
+        unit = quasi_static_stroke(system, sol.plant.F_load, 1.0)  # settled strokes per m/s^2 (linear)
+        settled = unit * self.limits.lateral_acceleration_m_s2
         if self.batch_tracks and len(self.tracks) > 1:
             t0 = self.tracks[0]
             stacked = Track(jnp.stack([t.distance for t in self.tracks]), jnp.stack([t.lateral for t in self.tracks]),
@@ -486,6 +487,7 @@ class CoDesignProblem(AbstractProblem):
             per = [self._track_measures(x, t, system, settled) for t in self.tracks]
             out = {k: jnp.stack([d[k] for d in per]) for k in per[0]}
         out["quasi_static_stroke"] = jnp.broadcast_to(settled, (len(self.tracks), 2))  # tracks first, as every measure
+        out["quasi_static_stroke_per_m_s2"] = jnp.broadcast_to(unit, (len(self.tracks), 2))
         out["abscissa"], out["min_damping"] = stability_measures(system.A)
         return out
 
@@ -520,7 +522,9 @@ class CoDesignProblem(AbstractProblem):
                  "W_J": float(m["W"][j]), "W_exact_J": float(m["W_exact"][j]),
                  "secondary_stroke_mm": float(m["secondary_max"][j]) * 1e3,
                  "primary_deflection_mm": float(m["primary_max"][j]) * 1e3,
-                 "curving_stroke_mm": float(m["curving_max"][j]) * 1e3, "peak_force_N": float(m["peak_force"][j])}
+                 "curving_stroke_mm": float(m["curving_max"][j]) * 1e3, "peak_force_N": float(m["peak_force"][j]),
+                 "curving_acceleration_limit_m_s2": curving_acceleration_limit(
+                     m["secondary_max_each"][j], m["quasi_static_stroke_per_m_s2"][j], self.limits.secondary_stroke_m)}
             d.update(self.actuator.track_report(m, j))
             tracks[name] = d
         names = self.constraint_names()
@@ -537,6 +541,19 @@ def curving_measures(Z, settled, mask, limits) -> dict:
     dyn = jnp.stack([absmax(Z[:, 0], mask), absmax(Z[:, 1], mask)])
     return {"curving_max": curving_stroke(dyn, settled), "secondary_max_each": dyn,
             "curving_ks": ks_max(S, limits.secondary_stroke_m, limits.ks_rho, mask)}
+
+
+def curving_acceleration_limit(dynamic_peak, settled_per_m_s2, stroke_limit_m: float) -> float | None:
+    """The largest steady lateral acceleration (m/s^2) at which a design's settled plus peak dynamic stroke
+    stays within ``stroke_limit_m``: min_i (limit - peak_i) / |z_ss,i per m/s^2| (the settled stroke is
+    linear in the load); 0 where the dynamic stroke alone exceeds the limit, None where nothing settles."""
+    room = stroke_limit_m - np.asarray(dynamic_peak, dtype=float)
+    per = np.abs(np.asarray(settled_per_m_s2, dtype=float))
+    if np.any(room <= 0):
+        return 0.0
+    with np.errstate(divide="ignore"):
+        a = np.where(per > 0, room / np.where(per > 0, per, 1.0), np.inf)
+    return None if not np.isfinite(a.min()) else float(a.min())
 
 
 def curving_report(m, limits) -> dict:

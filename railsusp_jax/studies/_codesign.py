@@ -80,13 +80,14 @@ OPTIMIZE_FILES = ("optimize.json", "checkpoint.json", "history.csv", "convergenc
 
 @writes_folder(entries=OPTIMIZE_FILES, what="optimisation", finished="optimize.json", unfinished="checkpoint.json")
 def run(problem: CoDesignProblem, solver: AbstractSolver | None = None, *, validate=(), out=None,
-        resume: bool = False, force: bool = False, callbacks=()) -> dict:
+        resume: bool = False, force: bool = False, callbacks=(), annotate=None) -> dict:
     """Optimise ``problem``; JSON-ready result (paper units) with the paper's design (K_o, Table VI: the
     space's start) and the passive vehicle per track and on the ``validate`` tracks (robustness).
 
     ``out`` holding an earlier run is refused unless ``resume`` (continue it, in place) or ``force`` (start
     over: the new run replaces the old files only when it succeeds; an interrupted or failing one leaves
-    them as they were); a folder another run is writing is refused."""
+    them as they were); a folder another run is writing is refused. ``annotate(res)``, where given, completes
+    the result before its files are written (the command line's inputs echo)."""
     solver = SLSQP(strict=False) if solver is None else solver
     t0 = time.time()
     r = optimize(problem, solver, checkpoint=None if out is None else Path(out) / "checkpoint.json", resume=resume,
@@ -129,6 +130,8 @@ def run(problem: CoDesignProblem, solver: AbstractSolver | None = None, *, valid
         res["robustness"] = robustness
     if any(getattr(t, "synthetic", False) for t in all_tracks):
         res["note"] = SYNTHETIC_NOTE
+    if annotate is not None:  # e.g. the command line's inputs echo, in the files as in the printed result
+        annotate(res)
     if out is not None:
         write_outputs(Path(out), res)
     return res

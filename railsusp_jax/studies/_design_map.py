@@ -116,12 +116,13 @@ def _independent_checks(problem, m, check_points: int, seed: int, say) -> list:
 @writes_folder(entries=("design_map.csv", "design_map.json", "design_map.png"), what="design map",
                finished="design_map.json")
 def run_design_map(problem: CoDesignProblem, etas, mus, *, out=None, force: bool = False, check_points: int = 0,
-                   seed: int = 0, nodes: int = 17, tol: float = 2e-5, progress=None) -> dict:
+                   seed: int = 0, nodes: int = 17, tol: float = 2e-5, progress=None, annotate=None) -> dict:
     """Best design of ``problem`` for every (eta, mu) of the grid ``etas x mus``; JSON-ready.
 
     ``check_points``: that many grid points (seeded) solved again by independent ``optimize`` runs
     from the paper's design, and compared with the map; ``progress(str)`` per solve. ``out`` holding an
-    earlier map is refused unless ``force`` (replaced only when the new map succeeds)."""
+    earlier map is refused unless ``force`` (replaced only when the new map succeeds); ``annotate(res)``
+    completes the result before its files are written."""
     say = progress or (lambda s: None)
     t0 = time.time()
     m = optimize(problem, Continuation(etas, mus, nodes=nodes, tol=tol),
@@ -162,6 +163,8 @@ def run_design_map(problem: CoDesignProblem, etas, mus, *, out=None, force: bool
         res["independent_checks_max_relative_difference"] = max(diffs) if diffs else None
     if any(getattr(t, "synthetic", False) for t in problem.tracks):
         res["note"] = SYNTHETIC_NOTE
+    if annotate is not None:
+        annotate(res)
     if out is not None:
         write_map(Path(out), res, m, facts)
     return res

@@ -173,12 +173,13 @@ def run_ensemble(track_class: TrackClass, p: VehicleParams | None = None, *, spa
                  actuator: IdealActuator | None = None, store: Store | None = None, objective="yca",
                  limits: Limits | None = None, constraint: str = "all", validation: int = 64,
                  solver: AbstractSolver | None = None, out=None, force: bool = False, progress=None,
-                 max_memory: float | None = None) -> dict:
+                 max_memory: float | None = None, annotate=None) -> dict:
     """Ensemble optimum vs single-realisation optimum vs K_o, on ``validation`` fresh realisations.
 
     Refused before anything is synthesised: realisations too short for the vehicle (:func:`min_length_m`)
     and a job whose estimated memory (:func:`ensemble_memory`) exceeds the limit (``max_memory`` bytes,
-    else ``$RAILSUSP_MAX_MEMORY`` GB, else the machine's available memory)."""
+    else ``$RAILSUSP_MAX_MEMORY`` GB, else the machine's available memory). ``annotate(res)``, where given,
+    completes the result before its files are written."""
     if validation < 1:
         raise ValueError(f"validation: at least 1 realisation, got {validation}")
     kind, q, beta = parse_energy_constraint(constraint)  # refuse a bad constraint before any work
@@ -227,6 +228,8 @@ def run_ensemble(track_class: TrackClass, p: VehicleParams | None = None, *, spa
     _chance_checks(res, ens_p, val_p, measures, {"training": range(len(train)),
                                                  "validation": [VALIDATION_SEED0 + k for k in range(validation)]})
     res["seconds"] = time.time() - t0
+    if annotate is not None:
+        annotate(res)
     if out is not None:
         _ensemble_outputs(Path(out), res)
     return res
@@ -245,11 +248,12 @@ def robustness_table(res: dict) -> str:
 @writes_folder(entries=("spectral_design.json",), what="spectral design", finished="spectral_design.json")
 def run_spectral_design(problem: SpectralProblem, *, check: int = 16, length_m: float = 2500.0,
                         solver: AbstractSolver | None = None, out=None, force: bool = False, progress=None,
-                        max_memory: float | None = None) -> dict:
+                        max_memory: float | None = None, annotate=None) -> dict:
     """Spectral-mode optimum of ``problem`` (expected ride at E[W] / (E+ + |E-|) <= -energy_margin from the
     PSD, no simulation), checked in the time domain on ``check`` seeded realisations of the same class, and
     used as a warm start of the time-domain optimisation on the first of them (beside a start from K_o).
-    The check realisations are refused up front as :func:`run_ensemble` refuses its track class."""
+    The check realisations are refused up front as :func:`run_ensemble` refuses its track class;
+    ``annotate(res)`` completes the result before its file is written."""
     check_class = TrackClass(problem.psd, check, float(length_m), float(problem.rms_mm), tuple(problem.band_m))
     _require_fits(check_class, problem.p, "length_m (of the check realisations)")
     _require_memory(check_class, 0, max_memory, "the time-domain check")
@@ -286,6 +290,8 @@ def run_spectral_design(problem: SpectralProblem, *, check: int = 16, length_m: 
                           "from_paper_K_o": {"objective": cold.objective, "iterations": cold.stats.iterations,
                                              "seconds": t_cold}},
            "note": ENSEMBLE_NOTE}
+    if annotate is not None:
+        annotate(res)
     if out is not None:
         save_json(Path(out) / "spectral_design.json", res)
     return res

@@ -170,9 +170,12 @@ def test_track_info_and_synth_echo(capsys, tmp_path, track200):
     check_track(check_common(d, "track")["tracks"][0], path=track200)
 
 
-def test_optimize_echo(capsys, config, track200):
-    d = run_json(capsys, "optimize", "--tracks", track200, "--vary", "rho4", "--validate", "none", "--maxiter", "2",
-                 "--config", config, "--quiet")
+def test_optimize_echo(capsys, tmp_path, config, track200):
+    d = run_json(capsys, "optimize", "--tracks", track200, "--vary", "rho4", "--validate", "none", "--maxiter", "6",
+                 "--config", config, "--quiet", "--out", tmp_path / "o")
+    saved = json.loads((tmp_path / "o" / "optimize.json").read_text())  # the file carries the same echo
+    assert saved["inputs"] == d["inputs"] and saved["optimum_K"] == d["optimum_K"]
+    assert saved["per_track"] == d["per_track"]
     e = check_common(d, "optimize")
     check_vehicle(e, config)
     check_gain(e, (0.01, 0.4, 0.01, 5e-11))  # the start (and fixed) weights
@@ -198,6 +201,9 @@ def test_optimize_modes_echo(capsys, tmp_path, track200, mode):
         assert e["track_class"]["realisations"] == 2
     if "--design-map" in mode:
         check_track(e["tracks"][0], path=track200)
+    name = {"--design-map": "design_map.json", "--ensemble": "ensemble.json", "--domain": "spectral_design.json"}[mode[0]]
+    saved = json.loads((tmp_path / "o" / name).read_text())  # the file carries the same echo
+    assert saved["inputs"] == d["inputs"] and saved.get("optimum_K") == d.get("optimum_K")
 
 
 @pytest.mark.slow

@@ -65,7 +65,7 @@ def test_a_sweep_refuses_a_table_it_would_not_read(tmp_path, capsys, track200, t
 
 
 def _optimize(capsys, track200, *extra):
-    return run(capsys, "optimize", "--tracks", str(track200), "--validate", "none", "--maxiter", "2", "--quiet",
+    return run(capsys, "optimize", "--tracks", str(track200), "--validate", "none", "--maxiter", "6", "--quiet",
                *extra)
 
 
