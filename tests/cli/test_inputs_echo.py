@@ -170,6 +170,20 @@ def test_track_info_and_synth_echo(capsys, tmp_path, track200):
     check_track(check_common(d, "track")["tracks"][0], path=track200)
 
 
+def test_track_import_echo(capsys, tmp_path, track200):
+    src = tmp_path / "car.csv"
+    t = rs.load_track(track200)
+    src.write_text("chainage_km;alignment_mm\n" + "".join(
+        f"{112 + s / 1000:.6f};{y * 1e3:.6f}\n".replace(".", ",") for s, y in zip(np.asarray(t.distance),
+                                                                                  np.asarray(t.lateral))))
+    d = run_json(capsys, "track", "import", src, "--distance", "chainage_km:km", "--lateral", "alignment_mm",
+                 "--out", tmp_path / "clean.csv")
+    e = check_common(d, "track")
+    assert e["options"]["distance"] == "chainage_km:km" and e["options"]["max_gap"] == 1.0
+    assert e["tracks"][0]["samples"] == d["samples"] and d["import"]["delimiter"] == ";"
+    assert d["import"]["source_sha256"] == hashlib.sha256(src.read_bytes()).hexdigest()
+
+
 def test_optimize_echo(capsys, tmp_path, config, track200):
     d = run_json(capsys, "optimize", "--tracks", track200, "--vary", "rho4", "--validate", "none", "--maxiter", "6",
                  "--config", config, "--quiet", "--out", tmp_path / "o")
