@@ -42,7 +42,7 @@ def add_parser(sub):
     o.add_argument("--maxiter", type=positive_int, default=200)
     o.add_argument("--validate", default=None,
                    help="tracks not used in the optimisation to check the optimum on (default: the other bundled "
-                        "tracks; 'none' to skip)")
+                        "tracks where --tracks are bundled, none for your own files; 'none' to skip)")
     o.add_argument("--out", help="folder for optimize.json, checkpoint.json, history.csv, convergence.png")
     o.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.json (in place)")
     o.add_argument("--quiet", action="store_true", help="no per-iteration progress on stderr")
@@ -123,7 +123,7 @@ def _study(args, label: str, call, text, inputs: dict | None = None, p=None) -> 
         print(f"railsusp: {label} interrupted (nothing written)", file=sys.stderr)
         return 130
     except (OptimizationError, RuntimeError, FloatingPointError) as exc:
-        print(f"railsusp: error: {exc}", file=sys.stderr)
+        print(f"railsusp: error: {exc}{_advice(exc, args)}", file=sys.stderr)
         return 3
     if p is not None and "design" in res and getattr(args, "write_config", None) is not None:
         write_config(args, p, actuator(args) or ActuatorParams(),
@@ -351,6 +351,16 @@ def problem_of(args, p, tracks, **kw) -> CoDesignProblem:
                            objective=args.objective, limits=limits_of(args), **kw)
 
 
+def _advice(exc, args) -> str:
+    """The command line's advice on an infeasible optimisation (the library names constraints, not options)."""
+    a = getattr(args, "lateral_acceleration", 0.0)
+    if "infeasible" in str(exc) and a > 0:
+        return (f" (the curving constraint is on, at --lateral-acceleration {a:g} m/s^2 = {a / 9.81 * 1500:.0f} mm "
+                "cant deficiency: set the line's largest D as a = 9.81 D / 1500 mm, free more variables (--vary), "
+                "or --lateral-acceleration 0 to see the design without it)")
+    return ""
+
+
 def limits_of(args) -> Limits:
     """The constraint limits the options set (the curving case's lateral acceleration)."""
     return Limits(lateral_acceleration_m_s2=args.lateral_acceleration)
@@ -412,9 +422,12 @@ def _spectral(args, p) -> int:
         out=args.out, force=args.force, progress=progress, annotate=annotate), spectral_text, echo_of(args, p), p)
 
 
-def _validation(args, names) -> list:
+def _validation(args, tracks) -> list:
+    """The --validate tracks; by default the other bundled tracks where every --tracks is bundled, none for
+    a user's files (bundled stand-ins only when asked: --validate section2,section3)."""
     if args.validate is None:
-        vnames = [n for n in BUNDLED if n not in names]
+        own = {t.name for t in tracks}
+        vnames = [n for n in BUNDLED if n not in own] if all(t.bundled for t in tracks) else []
     elif args.validate.strip().lower() == "none":
         vnames = []
     else:
@@ -470,7 +483,7 @@ def run(args) -> int:
     tracks = [resolve_track(n) for n in names]
     if args.design_map is not None:  # a map has no validation tracks
         return _design_map(args, p, tracks)
-    validate = _validation(args, names)
+    validate = _validation(args, tracks)
     if args.resume and args.out is None:
         raise ValueError("--resume needs --out (the folder holding checkpoint.json)")
     problem = problem_of(args, p, tracks, budget=args.budget)
@@ -498,7 +511,7 @@ def run(args) -> int:
         print(f"railsusp: optimize interrupted{where}", file=sys.stderr)
         return 130
     except (OptimizationError, RuntimeError, FloatingPointError) as exc:
-        print(f"railsusp: error: {exc}", file=sys.stderr)
+        print(f"railsusp: error: {exc}{_advice(exc, args)}", file=sys.stderr)
         return 3
     x = np.asarray(res["x"], dtype=float)
     if args.write_config is not None:

@@ -29,7 +29,7 @@ from .._outdir import writes_folder
 from .._programs import Program
 from ..simulate import simulate
 from ._batch import summarise
-from ._report import SYNTHETIC_NOTE, atomic_write_text, save_json, save_figure
+from ._report import atomic_write_text, save_json, save_figure, synthetic_note
 
 
 def _summary(prob, vprob, x_opt, x_paper):
@@ -128,8 +128,9 @@ def run(problem: CoDesignProblem, solver: AbstractSolver | None = None, *, valid
     res.update(baselines_json(problem, r.objective))
     if validate:
         res["robustness"] = robustness
-    if any(getattr(t, "synthetic", False) for t in all_tracks):
-        res["note"] = SYNTHETIC_NOTE
+    note = synthetic_note(problem.tracks)  # the optimisation's own tracks (validation tracks carry "synthetic")
+    if note:
+        res["note"] = note
     if annotate is not None:  # e.g. the command line's inputs echo, in the files as in the printed result
         annotate(res)
     if out is not None:
@@ -179,7 +180,7 @@ def plot_convergence(res: dict, path) -> None:
     ax[1].semilogy(it, [max(e["max_violation"], 1e-16) for e in h], "o-")
     ax[1].set_xlabel("iteration")
     ax[1].set_ylabel("max constraint violation (normalised)")
-    syn = " (synthetic stand-in tracks)" if res.get("note") else ""
+    syn = " (synthetic tracks)" if res.get("note") else ""
     rej = f"; {n_rejected} rejected (unstable) trial iterate(s) not shown" if n_rejected else ""
     eta = "" if res["eta"] is None else f"eta {res['eta']:.2f}, "
     fig.suptitle(f"{res['solver']['method']} on {', '.join(res['tracks'])}, {res['actuator_model']}, "

@@ -24,7 +24,7 @@ from .._programs import Program
 from ..design import SLSQP, Continuation, CoDesignProblem, OptimizationError, optimize
 from ..design._continuation import endpoint_vectors, work_ratio_bound
 from ..design._problem import ENERGY_SCALE_J
-from ._report import SYNTHETIC_NOTE, finite_or_none, save_figure, save_json, write_csv
+from ._report import finite_or_none, save_figure, save_json, synthetic_note, write_csv
 from ._sweep import run_batch
 
 
@@ -161,8 +161,9 @@ def run_design_map(problem: CoDesignProblem, etas, mus, *, out=None, force: bool
     if checks:
         diffs = [c["relative_difference"] for c in checks if c["relative_difference"] is not None]
         res["independent_checks_max_relative_difference"] = max(diffs) if diffs else None
-    if any(getattr(t, "synthetic", False) for t in problem.tracks):
-        res["note"] = SYNTHETIC_NOTE
+    note = synthetic_note(problem.tracks)
+    if note:
+        res["note"] = note
     if annotate is not None:
         annotate(res)
     if out is not None:

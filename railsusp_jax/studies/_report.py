@@ -37,8 +37,18 @@ def md_table(header, rows) -> str:
 
 
 def synthetic_note(tracks) -> str | None:
-    """The synthetic-stand-in note if any of ``tracks`` is synthetic."""
-    return SYNTHETIC_NOTE if any(getattr(t, "synthetic", False) for t in tracks) else None
+    """The note on the synthetic ones among ``tracks`` (None if none is): the bundled stand-ins named as such
+    (:data:`SYNTHETIC_NOTE`), other synthetic tracks (synthesised, or files that say so) by name; measured
+    or unlabelled files are never called synthetic."""
+    syn = [t for t in tracks if getattr(t, "synthetic", False)]
+    if not syn:
+        return None
+    bundled = [t.name for t in syn if getattr(t, "bundled", False)]
+    other = [t.name for t in syn if not getattr(t, "bundled", False)]
+    parts = ([f"{', '.join(bundled)}: {SYNTHETIC_NOTE}"] if bundled else []) + (
+        [f"{', '.join(other)}: synthetic (synthesised from a spectrum), not measured; compare ratios and trends, "
+         "not absolute values"] if other else [])
+    return "; ".join(parts)
 
 
 def finite_or_none(v):
