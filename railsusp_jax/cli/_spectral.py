@@ -16,7 +16,8 @@ def add_parser(sub):
     sp = sub.add_parser("spectral", help="frequency-domain ride and expected energy for a track PSD",
                         parents=[vehicle_parent(), weights_parent(), energy_parent(), json_parent()])
     sp.add_argument("--psd", default="german-low", help="german-low|german-high|fra-1..fra-6 or a track FILE")
-    sp.add_argument("--rms", type=positive, default=1.0, help="track RMS within the band (mm)")
+    sp.add_argument("--rms", type=positive, default=None,
+                    help="track RMS within the band (mm; default 1.0 for a standard PSD, a file's own level)")
     sp.add_argument("--band", type=parse_band, default=SPECTRAL_BAND_M,
                     help="wavelength band LMIN:LMAX (m; default %(default)s)")
     sp.add_argument("--controller", default="passive", choices=["passive", "lqr"])
@@ -31,7 +32,7 @@ def run(args) -> int:
     band = args.band
     om = omega_grid(p.speed, band, args.points)
     if args.psd in ("german-low", "german-high") or args.psd.startswith("fra-"):
-        St = frequency.track_psd_time(args.psd, om, p.speed, args.rms, band)
+        St = frequency.track_psd_time(args.psd, om, p.speed, 1.0 if args.rms is None else args.rms, band)
         source, tracks = args.psd, ()
     else:  # a measured track file: its PSD estimated by Welch
         tracks = (resolve_track(args.psd),)
@@ -44,8 +45,11 @@ def run(args) -> int:
     if sol is not None:
         sol.check()  # raises RiccatiError on an untrustworthy solve
     sr = spectral_ride(sysm, St, om)
+    # the RMS within the band the ride sees (mm): as given, 1.0 for a standard PSD, or the file's own level
+    rms = float(np.sqrt(np.trapezoid(np.asarray(St), np.asarray(om)))) * 1e3 if args.rms is None else args.rms
+    rms_from = "--rms" if args.rms is not None else ("default" if not tracks else "file")
     out = {"ride": {k: float(sr[k]) * 1e3 for k in RIDE_KEYS}, "ride_units": dict(RIDE_UNITS),
-           "psd": source, "band_m": list(band), "rms_mm": args.rms, "speed_m_s": float(p.speed),
+           "psd": source, "band_m": list(band), "rms_mm": rms, "rms_from": rms_from, "speed_m_s": float(p.speed),
            "controller": args.controller, "actuator": args.actuator}
     f, S = output_psd(sysm, St, om, "yc_dd")
     aw = float(np.sqrt(np.trapezoid(np.asarray(S) * np.abs(np.asarray(wd(f))) ** 2, np.asarray(f))))
@@ -58,7 +62,7 @@ def run(args) -> int:
                                   rho=args.rho if lqr else False, tracks=tracks, eta=args.eta if lqr else None,
                                   mu=args.mu if lqr else None)
     r = out["ride"]
-    text = (f"spectral ({source}, RMS {args.rms} mm, band {band[0]:g}-{band[1]:g} m, V {p.speed:g} m/s, "
+    text = (f"spectral ({source}, RMS {rms:.4g} mm ({rms_from}), band {band[0]:g}-{band[1]:g} m, V {p.speed:g} m/s, "
             f"{args.controller}): y_ca {r['yca']:.2f} mm/s^2, psi_c {r['psic']:.2f}, theta_c {r['thetac']:.2f} "
             "mrad/s^2" + (f"; expected W {out['energy_rate_W']['W']:.3f} J/s" if "energy_rate_W" in out else "") + "\n")
     emit(out, args.json, text)

@@ -50,3 +50,14 @@ def test_optimize_on_a_user_file_validates_only_when_asked(capsys, tmp_path, use
     assert [t.name for t in _validation(Namespace(validate="section2"), [mine])] == ["section2"]
     assert [t.name for t in _validation(Namespace(validate=None), [rs.bundled_track("section1")])] == ["section2",
                                                                                                        "section3"]
+
+
+def test_spectral_file_psd_keeps_the_files_own_level(capsys, user_file):
+    """`spectral --psd FILE` rescaled the file to the default 1.0 mm at 32e2feb; now its own level unless --rms."""
+    own = cli_json(capsys, "spectral", "--psd", user_file, "--controller", "passive")
+    given = cli_json(capsys, "spectral", "--psd", user_file, "--controller", "passive", "--rms", "1")
+    rms_file = cli_json(capsys, "track", "info", user_file)["rms_mm"]
+    assert own["rms_from"] == "file" and given["rms_from"] == "--rms" and given["rms_mm"] == 1.0
+    assert abs(own["rms_mm"] / rms_file - 1) < 0.15  # Welch's in-band level of a 300 m file
+    # the ride scales with the level (linear system): the two runs differ by the ratio of the RMS
+    assert own["ride"]["yca"] / given["ride"]["yca"] == pytest.approx(own["rms_mm"] / 1.0, rel=1e-9)
