@@ -105,8 +105,9 @@ TRACK_BYTES_PER_SAMPLE = 16
 #: the design variables of one vmapped simulation): XLA's memory analysis of the compiled program gives
 #: 1570-1780 (2 and 4 realisations of 200-400 m; tests/studies/test_estimates.py)
 ENSEMBLE_JACOBIAN_BYTES_PER_SAMPLE = 2048
-#: the same for the measures of the batched validation problem (no derivatives): 430-460 measured
-ENSEMBLE_MEASURES_BYTES_PER_SAMPLE = 512
+#: the same for the measures of the batched validation problem (no derivatives): 599 measured with #26's curving
+#: measures and the evaluation's objective and constraints (430-460 before)
+ENSEMBLE_MEASURES_BYTES_PER_SAMPLE = 768
 
 
 def ensemble_memory(track_class: TrackClass, validation: int) -> float:

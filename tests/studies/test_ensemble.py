@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from railsusp_jax.cli._optimize import parse_ensemble
-from railsusp_jax.design import SLSQP, CoDesignProblem, IdealActuator, SpectralProblem, Store, optimize
+from railsusp_jax.design import SLSQP, CoDesignProblem, IdealActuator, Limits, SpectralProblem, Store, optimize
 from railsusp_jax.studies import TrackClass, run_ensemble
 from tests._helpers import best_fd_error, fd_step_study
 
@@ -113,6 +113,10 @@ def test_spectral_jacobian_matches_central_differences(spectral):
 #: the issue's track class (#26): German low, 3 km, 1.5 mm RMS, band 3-70 m; default vehicle, eta 0.35,
 #: mu 0 (the CLI's defaults of the issue's command); training seeds 0..N-1, fresh seeds 10000..10127
 ISSUE26_CLASS = dict(psd="german-low", length_m=3000.0, rms_mm=1.5, band_m=(3.0, 70.0))
+#: the chance constraint is measured on tangent track (the issue's command predates the curving constraint):
+#: with it at 1.0 m/s^2 this class is infeasible (SLSQP ends at max violation 0.0665 for N = 128, 64 mm of settled
+#: plus dynamic stroke, with the curving constraint violated on 59 of the 128 realisations; rho1..rho4 free)
+TANGENT = Limits(lateral_acceleration_m_s2=0.0)
 
 
 #: quantile:0.99 at confidence 0.95 takes the worst of 299 training realisations (r = 0, the fewest allowed),
@@ -128,7 +132,7 @@ def chance_run(request, tmp_path_factory):
     q, n = request.param
     out = tmp_path_factory.mktemp("chance") / "o"
     res = run_ensemble(TrackClass(realisations=n, **ISSUE26_CLASS), actuator=IdealActuator(eta=0.35),
-                       store=Store(mu=0.0), constraint=f"quantile:{q}", validation=128, out=out)
+                       store=Store(mu=0.0), limits=TANGENT, constraint=f"quantile:{q}", validation=128, out=out)
     e, c, fam = res["validation"]["ensemble"], res["chance_constraint"], res["paper_family_at_delivered_share"]
     print(f"\nquantile:{q} N={n}: r={c['allowed_violations']}, training violations {c['training_violations']}, "
           f"fresh {e['self_powered']}/128 (needs {e['count_needed_at_1pct']}, CP99 lower "
