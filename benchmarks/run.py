@@ -73,7 +73,10 @@ def best(f, repeat):
 
 def cli(args, cache, repeat=1):
     """(best wall seconds, parsed JSON) of ``railsusp ARGS`` in a fresh process."""
-    exe = shutil.which("railsusp") or f"{sys.executable} -m railsusp_jax.cli"
+    # the console script of this interpreter's environment (an unactivated venv is not on PATH; ``-m`` from a
+    # checkout would import the source tree, which has no built track data)
+    here = Path(sys.executable).with_name("railsusp")
+    exe = str(here) if here.is_file() else (shutil.which("railsusp") or f"{sys.executable} -m railsusp_jax.cli")
     env = {**os.environ, "RAILSUSP_CACHE_DIR": str(cache)}
     ts, out = [], None
     for _ in range(repeat):
