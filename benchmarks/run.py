@@ -15,7 +15,8 @@ Rows
 3. ``railsusp optimize --tracks section1 --eta 0.35 --mu 0 --vary rho`` vs scipy SLSQP with forward
    finite differences around the numpy model (start-up included on both sides); cost per SLSQP
    iteration vs one value_and_grad of the objective.
-4. electromechanical co-design on the three tracks (rho13, rho4, k_t, n, r_arm): wall time, KKT.
+4. electromechanical co-design on the three tracks (rho13, rho4, k_t, n, r_arm), tangent track (the paper's
+   setting, ``--lateral-acceleration 0``: at 1.0 m/s^2 no design is self-powered on all three): wall time, KKT.
 5. ``railsusp simulate --track section1 --controller lqr --json`` and ``railsusp modes --json``: cold, warm.
 6. ``railsusp optimize --tracks section1 --vary rho --design-map eta=0.05:0.5:50 mu=0:0.5:50``: cold and
    warm cache, against one optimisation per grid point (row 3's times x 2500: extrapolated, not run).
@@ -56,7 +57,7 @@ OPTIMIZE = ["optimize", "--tracks", "section1", "--eta", "0.35", "--mu", "0", "-
 DESIGN_MAP = ["optimize", "--tracks", "section1", "--vary", "rho", "--design-map", "eta=0.05:0.5:50", "mu=0:0.5:50",
               "--json", "--quiet"]
 EM_CODESIGN = ["optimize", "--tracks", "section1,section2,section3", "--actuator", "electromechanical", "--eta", "0.35",
-               "--mu", "0.15", "--vary", "rho13,rho4,k_t,n,r_arm", "--validate", "none", "--json"]
+               "--mu", "0.15", "--vary", "rho13,rho4,k_t,n,r_arm", "--validate", "none", "--json", "--lateral-acceleration", "0"]
 SIMULATE = ["simulate", "--track", "section1", "--controller", "lqr", "--json"]
 MODES = ["modes", "--json"]
 SPECTRAL = ["optimize", "--domain", "spectral", "--psd", "german-low", "--rms", "1", "--band", "3:80", "--json", "--quiet"]
