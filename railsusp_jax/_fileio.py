@@ -8,6 +8,7 @@ import json
 import os
 import tempfile
 import threading
+import tomllib
 from pathlib import Path
 from typing import Callable
 
@@ -115,3 +116,15 @@ def atomic_write_text(path, text: str) -> Path:
 
 def save_json(path, obj) -> Path:
     return atomic_write_text(path, json.dumps(obj, indent=2) + "\n")
+
+
+def read_toml(path, what: str) -> dict:
+    """The TOML document of ``path``; a ValueError naming the file (``what``: "route file", ...) where it cannot
+    be read or is not TOML."""
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as e:
+        raise ValueError(f"{path}: cannot read the {what} ({e})") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"{path}: not TOML ({e})") from None

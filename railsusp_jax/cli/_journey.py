@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from ..control import CONTROLLERS
-from ..studies._journey import journey_figure, load_route, simulate_journey
+from ..studies._journey import journey_figure, simulate_journey
+from ..track import load_route
 from ._common import INPUTS_KEY, check_plot, emit, energy_parent, inputs_echo, json_parent, vehicle, vehicle_parent, weights_parent
 
 

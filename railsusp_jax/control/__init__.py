@@ -7,10 +7,11 @@ from ._controllers import CONTROLLERS, LQR, AbstractController, Guarded, Passive
 from ._electromechanical import EM_OUTPUTS, NA, NX_EM, SaturatedEMSystem, electromechanical_system, saturated_system
 from ._lqr import K_FRUGAL_RHO, K_O_RHO, LQRSolution, OutputWeights, lqr_design, lqr_design_checked, lqr_weights
 from ._riccati import RiccatiError, care, check_riccati, lqr, riccati_diagnostics
+from ._schedule import SpeedSchedule, read_schedule, write_schedule
 from ._switching import SwitchingSettings, SwitchingSystem, switching_system
 
 __all__ = [
     "OutputWeights", "LQRSolution", "lqr_design", "lqr", "care", "RiccatiError", "close_loop",
     "AbstractController", "Passive", "LQR", "Switching", "Guarded",
-    "K_O_RHO", "K_FRUGAL_RHO", "SwitchingSettings", "switching_system",
+    "K_O_RHO", "K_FRUGAL_RHO", "SwitchingSettings", "switching_system", "SpeedSchedule",
 ]

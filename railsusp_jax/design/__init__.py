@@ -2,7 +2,8 @@
 
 - Problems (:class:`AbstractProblem`): :class:`CoDesignProblem` (time domain, per track, batched or
   an ensemble with a quantile constraint), :class:`SpectralProblem` (expected ride and energy of a
-  track PSD), :class:`GuardedProblem` (K_o's weights under the guarded eq (18) law).
+  track PSD), :class:`GuardedProblem` (K_o's weights under the guarded eq (18) law),
+  :class:`JourneyProblem` (a route at its own speeds, the weights a :class:`ScheduleSpace` in speed).
 - Actuators (:class:`AbstractActuator`): :class:`IdealActuator` (eq 14 with eta),
   :class:`Eq17Actuator`, :class:`ElectromechanicalActuator`; the :class:`Store` carries mu.
 - Solvers (:class:`AbstractSolver`): :class:`SLSQP`, :class:`TrustConstr` (scipy with exact JAX
@@ -15,6 +16,7 @@
 from ._actuators import AbstractActuator, ElectromechanicalActuator, Eq17Actuator, IdealActuator, Store
 from ._continuation import Continuation, DesignMap, MapNode, endpoint_vectors, work_ratio_bound
 from ._guarded import GuardedProblem
+from ._journey import JourneyProblem, ScheduleSpace
 from ._optimize import Pareto, ParetoFront, ParetoPoint, optimize
 from ._problem import (ENERGY_SCALE_J, AbstractProblem, CoDesignProblem, Limits, energy_quantile,
                        parse_objective)
@@ -24,7 +26,7 @@ from ._space import ALIASES, DEFAULT_BOUNDS, KNOWN, LEGACY_KEYS, UNITS, DesignSp
 from ._spectral import SpectralProblem
 
 __all__ = [
-    "AbstractProblem", "CoDesignProblem", "SpectralProblem", "GuardedProblem", "DesignSpace", "Limits",
+    "AbstractProblem", "CoDesignProblem", "SpectralProblem", "GuardedProblem", "JourneyProblem", "ScheduleSpace", "DesignSpace", "Limits",
     "AbstractActuator", "IdealActuator", "Eq17Actuator", "ElectromechanicalActuator", "Store",
     "AbstractSolver", "SLSQP", "TrustConstr", "AugmentedLagrangian", "Continuation", "Pareto",
     "optimize", "DesignSolution", "DesignMap", "ParetoFront", "RESULTS", "OptimizationError",

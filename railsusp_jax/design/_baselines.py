@@ -58,14 +58,24 @@ class Baseline:
 
 
 class OnLine(AbstractProblem):
-    """``base`` restricted to its coordinate ``index``, the others held at ``x_base``: the same measures,
-    constraints and reports, evaluated by the base problem's compiled programs (nothing compiles anew:
-    the Jacobian is the base's, its column ``index``)."""
+    """``base`` restricted to the affine subspace x_base = ``offset`` + ``E`` x of its design vectors (a line
+    along one coordinate, the others held; or one design tied across a schedule's knots): the same measures,
+    constraints and reports, evaluated by the base problem's compiled programs (nothing compiles anew: the
+    Jacobian is the base's times E)."""
 
     base: AbstractProblem
     space: DesignSpace
-    x_base: np.ndarray
-    index: int = eqx.field(static=True)
+    offset: np.ndarray
+    E: np.ndarray
+
+    @classmethod
+    def coordinate(cls, base, space, x_base, index: int) -> "OnLine":
+        """The line along coordinate ``index`` of ``base``, the others held at ``x_base``."""
+        offset = np.array(x_base, dtype=float)
+        offset[index] = 0.0
+        E = np.zeros((offset.size, 1))
+        E[index, 0] = 1.0
+        return cls(base, space, offset, E)
 
     budget = property(lambda self: self.base.budget)
     limits = property(lambda self: self.base.limits)
@@ -77,13 +87,11 @@ class OnLine(AbstractProblem):
     values_from_jacobian = property(lambda self: self.base.values_from_jacobian)
 
     def embed(self, x):
-        """The base problem's design of line point x (traceable)."""
-        return jnp.asarray(self.x_base).at[self.index].set(jnp.asarray(x)[0])
+        """The base problem's design of subspace point x (traceable)."""
+        return jnp.asarray(self.offset) + jnp.asarray(self.E) @ jnp.asarray(x)
 
     def _host(self, x) -> np.ndarray:
-        xb = np.array(self.x_base, dtype=float)
-        xb[self.index] = float(np.asarray(x, dtype=float).reshape(-1)[0])
-        return xb
+        return self.offset + self.E @ np.asarray(x, dtype=float).reshape(-1)
 
     def measures(self, x):
         return self.base.measures(self.embed(x))
@@ -99,7 +107,7 @@ class OnLine(AbstractProblem):
 
     def compiled_jacobian(self, x):
         v, jac = self.base.compiled_jacobian(self._host(x))
-        return v, np.asarray(jac)[:, [self.index]]
+        return v, np.asarray(jac) @ self.E
 
     def compiled_evaluation(self, x):
         return self.base.compiled_evaluation(self._host(x))
@@ -123,7 +131,7 @@ def family_problem(problem):
     own = eqx.tree_at(lambda q: q.space, problem, line)
     if "rho4" not in space.names:
         return own
-    on = OnLine(problem, line, np.asarray(space.x0(), dtype=float), space.names.index("rho4"))
+    on = OnLine.coordinate(problem, line, np.asarray(space.x0(), dtype=float), space.names.index("rho4"))
     a, b = on.describe(line.x0()), own.describe(line.x0())
     same = a.keys() == b.keys() and all(np.isclose(a[k], b[k], rtol=1e-12, atol=0.0) for k in a)
     return on if same else own

@@ -21,7 +21,7 @@ from ._stability import stability_measures
 from ._storage import storage_report, switch_times
 
 __all__ = [
-    "RideIndices", "ride", "Deflections", "deflections", "EnergyFlows", "energy", "eq14_from_works", "mechanical_works",
+    "RideIndices", "ride", "Deflections", "deflections", "EnergyFlows", "energy",
     "electrical_energy", "eq17_energy", "ActuatorDuty", "actuator_duty", "comfort_indices", "spectral_ride", "expected_energy_rate", "critical_speed",
-    "modal_table", "long_run_summary", "storage_report",
+    "storage_report",
 ]

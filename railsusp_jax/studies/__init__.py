@@ -13,13 +13,15 @@ from ._calibration import (PAPER_TARGETS, TABLE2_ETAS, TABLE2_MU, TABLE2_W, Cali
 from ._cases import CaseResult, case_json, run_case
 from ._report import SYNTHETIC_NOTE, md_table, save_figure, save_json, synthetic_note, write_csv
 from ._sensitivity import OUTPUT_KEYS, PARAM_KEYS, default_theta, ride_and_energy, sensitivity
+from ..track import load_route
 from ._sweep import batched_runner, parse_spec, run_batch, run_sweep
 
 _CODESIGN = {"run_codesign": ("_codesign", "run"), "run_design_map": ("_design_map", "run_design_map"),
              "TrackClass": ("_ensemble", "TrackClass"), "run_ensemble": ("_ensemble", "run_ensemble"),
              "robustness_table": ("_ensemble", "robustness_table"),
              "run_spectral_design": ("_ensemble", "run_spectral_design"),
-             "simulate_journey": ("_journey", "simulate_journey"), "load_route": ("_journey", "load_route")}
+             "simulate_journey": ("_journey", "simulate_journey"),
+             "run_journey_design": ("_journey", "run_journey_design")}
 
 
 def __getattr__(name):
@@ -30,7 +32,8 @@ def __getattr__(name):
 
 
 __all__ = [
-    "run_case", "CaseResult", "case_json", "passive_study", "lqr_study", "em_study", "summarise",
-    "run_sweep", "sensitivity", "calibrate_stand_in", "stand_in_responses", "stress_track",
+    "run_case", "CaseResult", "passive_study", "lqr_study", "em_study", "summarise",
+    "run_sweep", "sensitivity", "calibrate_stand_in", "stress_track",
     "run_codesign", "run_design_map", "TrackClass", "run_ensemble", "run_spectral_design",
+    "simulate_journey", "run_journey_design",
 ]

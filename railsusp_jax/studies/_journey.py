@@ -20,172 +20,36 @@ not have paid (reported, with the first place it happens: passive and LQR do not
 
 from __future__ import annotations
 
-import dataclasses
-import importlib.resources
 import math
-import tomllib
+import time
 from pathlib import Path
 
 import equinox as eqx
 import numpy as np
 
-from ..control import K_O_RHO, LQR, AbstractController
+from .._outdir import writes_folder
+from ..control import K_O_RHO, LQR, AbstractController, SpeedSchedule, write_schedule
+from ..design import SLSQP, AbstractSolver, IdealActuator, JourneyProblem, OptimizationError, optimize
+from ..design._journey import family_design, tied_design
+from ..design._solution import FEASIBILITY_TOL
 from ..metrics._energy import actuator_signals
 from ..model import VehicleParams, eq14_power_parts
 from ..model._power import loss_coefficient
 from ..simulate import FOHSimulator, wheelset_inputs
-from ..track import Track, make_track, resolve_track
-from ._report import save_figure
-
-ROUTE_KEYS = {"track", "speed", "start_m", "end_m", "dwell_s"}
-STORE_KEYS = {"initial_J", "min_J", "max_J", "self_discharge_W"}
-#: the speeds a route may ask for (m/s): above ~70 m/s the passive vehicle is beyond its critical speed
-SPEED_RANGE = (1.0, 100.0)
-
-
-@dataclasses.dataclass(frozen=True)
-class Segment:
-    """A piece of the route: its track, speed (m/s) and the stop after it (s; 0: none)."""
-
-    track: Track
-    speed: float
-    dwell_s: float = 0.0
-
-
-@dataclasses.dataclass(frozen=True)
-class Store:
-    """The energy store over a journey (J; self-discharge in J/s while standing)."""
-
-    initial_J: float = 0.0
-    min_J: float = -math.inf
-    max_J: float = math.inf
-    self_discharge_W: float = 0.0
-
-
-@dataclasses.dataclass(frozen=True)
-class Route:
-    """Segments in running order and the store."""
-
-    segments: tuple
-    store: Store = Store()
-    name: str = "route"
-
-
-def _number(where: str, key: str, v, lo=-math.inf, hi=math.inf) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not lo <= v <= hi:
-        raise ValueError(f"{where}: {key} must be a finite number in [{lo:g}, {hi:g}], got {v!r}")
-    return float(v)
-
-
-#: the bundled example routes (``tracks/NAME.toml``, shipped with the bundled tracks)
-BUNDLED_ROUTES = ("paddington_bristol",)
-
-
-def load_route(path) -> Route:
-    """A route file (module docstring), or the name of a bundled route (:data:`BUNDLED_ROUTES`); errors name
-    the file, the segment (1-based) and the key.
-
-    Arguments:
-        path: the TOML file; track paths in it are relative to its folder.
-
-    Returns:
-        the :class:`Route`.
-    """
-    if str(path) in BUNDLED_ROUTES and not Path(path).exists():
-        with importlib.resources.as_file(importlib.resources.files("railsusp_jax._data.tracks")
-                                         .joinpath(f"{path}.toml")) as f:
-            return load_route(f)
-    path = Path(path)
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as e:
-        raise ValueError(f"{path}: cannot read the route file ({e})") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ValueError(f"{path}: not TOML ({e})") from None
-    unknown = set(doc) - {"segment", "store"}
-    if unknown:
-        raise ValueError(f"{path}: unknown table(s) {', '.join(sorted(unknown))}; expected [[segment]] and [store]")
-    raw = doc.get("segment")
-    if not isinstance(raw, list) or not raw:
-        raise ValueError(f"{path}: no [[segment]] tables (a route needs at least one)")
-    segs = []
-    for i, s in enumerate(raw, start=1):
-        where = f"{path}: segment {i}"
-        bad = set(s) - ROUTE_KEYS
-        if bad:
-            raise ValueError(f"{where}: unknown key(s) {', '.join(sorted(bad))}; expected {', '.join(sorted(ROUTE_KEYS))}")
-        if "track" not in s or "speed" not in s:
-            raise ValueError(f"{where}: needs track and speed")
-        name = s["track"]
-        if not isinstance(name, str) or not name:
-            raise ValueError(f"{where}: track must be a bundled name or a CSV path, got {name!r}")
-        cand = path.parent / name
-        try:
-            t = resolve_track(str(cand) if cand.suffix.lower() == ".csv" or cand.exists() else name)
-        except (ValueError, OSError) as e:
-            raise ValueError(f"{where}: track {name!r}: {e}") from None
-        v = _number(where, "speed", s["speed"], *SPEED_RANGE)
-        a = _number(where, "start_m", s.get("start_m", 0.0), 0.0)
-        b = _number(where, "end_m", s.get("end_m", float(t.length)), 0.0)
-        if not a < b <= float(t.length) + 1e-9:
-            raise ValueError(f"{where}: need 0 <= start_m < end_m <= the track's length {float(t.length):g} m, got "
-                             f"{a:g}..{b:g}")
-        if (a, b) != (0.0, float(t.length)):
-            t = t.crop(a, b)
-        segs.append(Segment(t, v, _number(where, "dwell_s", s.get("dwell_s", 0.0), 0.0, 1e6)))
-    st = doc.get("store", {})
-    bad = set(st) - STORE_KEYS
-    if bad:
-        raise ValueError(f"{path}: [store]: unknown key(s) {', '.join(sorted(bad))}; expected {', '.join(sorted(STORE_KEYS))}")
-    store = Store(*(_number(f"{path}: [store]", k, st[k]) if k in st else d for k, d in
-                    (("initial_J", 0.0), ("min_J", -math.inf), ("max_J", math.inf), ("self_discharge_W", 0.0))))
-    if not store.min_J <= store.initial_J <= store.max_J:
-        raise ValueError(f"{path}: [store]: need min_J <= initial_J <= max_J, got {store.min_J:g}, {store.initial_J:g}, "
-                         f"{store.max_J:g}")
-    if store.self_discharge_W < 0:
-        raise ValueError(f"{path}: [store]: self_discharge_W must be >= 0, got {store.self_discharge_W:g}")
-    return Route(tuple(segs), store, path.stem)
-
-
-def _runs(route: Route) -> list:
-    """Segment indices grouped into runs: consecutive segments without a stop between them."""
-    runs, cur = [], []
-    for i, s in enumerate(route.segments):
-        cur.append(i)
-        if s.dwell_s > 0:
-            runs.append(cur)
-            cur = []
-    return runs + ([cur] if cur else [])
-
-
-def joined_line(tracks) -> tuple[Track, list]:
-    """The tracks joined end to end into one line (each starts one spacing after the previous one ends),
-    and the first sample of each in it; all must share one spacing."""
-    h = float(tracks[0].spacing)
-    for t in tracks:
-        if abs(float(t.spacing) - h) > 1e-9 * h:
-            raise ValueError(f"route: consecutive segments need one spacing: {t.name!r} has {float(t.spacing):g} m, "
-                             f"{tracks[0].name!r} {h:g} m (import them onto one grid: import_track's spacing_m)")
-    ys, starts, k = [], [], 0
-    for t in tracks:
-        y = np.asarray(t.lateral, dtype=float)[: t.n_samples]
-        starts.append(k)
-        ys.append(y)
-        k += y.size
-    y = np.concatenate(ys)
-    return make_track(h * np.arange(y.size), y, name="+".join(t.name for t in tracks)), starts
-
+from ..track import Route, StoreWindow, joined_line, route_runs
+from ._report import save_figure, save_json
 
 def simulate_journey(route: Route, p: VehicleParams | None = None, *, controller: AbstractController | None = None,
                      rho=K_O_RHO, eta: float = 0.35, mu: float = 0.0) -> dict:
     """Run a route (module docstring) with the passive vehicle or the LQR loop (weights ``rho`` at every
-    speed, the ideal actuator of eq 14 with ``eta``, ``mu``).
+    speed or scheduled in speed, the ideal actuator of eq 14 with ``eta``, ``mu``).
 
     Arguments:
         route: the :class:`Route`.
         p: the vehicle (its speed is each segment's).
         controller: ``Passive()`` or ``LQR()`` (default); the switching laws are not journey controllers yet.
-        rho: the LQR weights (rho1..rho4), the same at every speed.
+        rho: the LQR weights (rho1..rho4), the same at every speed, or a function of the speed (m/s) giving
+            them (a speed schedule: :func:`schedule_weights`).
         eta, mu: actuator and storage loss of eq (14), each in [0, 1].
 
     Returns:
@@ -201,7 +65,7 @@ def simulate_journey(route: Route, p: VehicleParams | None = None, *, controller
     p = VehicleParams() if p is None else p
     eta, mu = float(loss_coefficient("eta", eta)), float(loss_coefficient("mu", mu))
     segs, samples, events, t0 = [], [], [], 0.0
-    for run in _runs(route):
+    for run in route_runs(route):
         t0 = _run_segments([route.segments[i] for i in run], p, controller, rho, eta, mu, t0, segs, samples)
         events.append((sum(x["dW"].size for x in samples), route.segments[run[-1]].dwell_s))
         t0 += route.segments[run[-1]].dwell_s
@@ -238,7 +102,7 @@ def _run_segments(segs, p, controller, rho, eta, mu, t0, out, samples) -> float:
     w_line = np.asarray(wheelset_inputs(line, p)[0])  # spatial: the speed only sets dt
     x = None
     for j, (s, a, b) in enumerate(zip(segs, starts, starts[1:] + [w_line.shape[0]])):
-        sysm, _ = controller.system(p.replace(speed=float(s.speed)), rho)
+        sysm, _ = controller.system(p.replace(speed=float(s.speed)), rho(s.speed) if callable(rho) else rho)
         lo = a - 1 if j else 0  # the interval into a segment's first sample is the segment's
         dt = float(line.spacing) / s.speed
         sim = _foh(sysm, w_line[lo:b], dt, x if x is not None else np.zeros(sysm.A.shape[0]))
@@ -268,7 +132,7 @@ def _foh(system, w, dt, x0):
     return FOHSimulator()(system, w, dt, x0=x0)
 
 
-def _store_path(dW, events, store: Store):
+def _store_path(dW, events, store: StoreWindow):
     """Stored energy (J) before every interval and after the last: initial - sum of W, held at max_J when full,
     self-discharge at each stop; the first index below min_J (None if never)."""
     s = np.empty(dW.size + 1)
@@ -322,3 +186,107 @@ def journey_figure(res: dict, path) -> None:
         save_figure(fig, path)
     finally:
         plt.close(fig)
+
+
+#: a design's journey as the optimiser saw it and as simulate_journey gives it must agree to this (relative)
+AGREEMENT_RTOL = 1e-6
+
+
+@writes_folder(entries=("journey_design.json", "schedule.toml"), what="journey design",
+               finished="journey_design.json")
+def run_journey_design(problem: JourneyProblem, route: Route, *, solver: AbstractSolver | None = None, out=None,
+                       force: bool = False, progress=None, callbacks=(), annotate=None) -> dict:
+    """The four designs of a journey (#28), each checked in simulation: the paper's K_o at every speed, K_o's
+    family held to the journey's constraints (rho4 alone, the same at every speed), the best single
+    (unscheduled) design and the speed-scheduled design (started from the single one), all on ``problem``'s one
+    compiled program.
+
+    Arguments:
+        problem: the :class:`~railsusp_jax.design.JourneyProblem` (its space's knots: the schedule's).
+        route: the route it was built from (the simulation check runs it with ``simulate_journey``).
+        solver: default ``SLSQP(strict=False)``.
+        out: folder for journey_design.json and schedule.toml (the scheduled design, :func:`read_schedule`).
+        progress: a callable given one line per stage; ``callbacks``: the solver's per-iteration callables.
+        annotate: completes the result before its files are written.
+
+    Returns:
+        JSON-ready: ``designs`` (``K_o``, ``family``, ``single``, ``scheduled``: each its ``schedule``, the
+        optimiser's ``objective_mm_s2``, journey ``ride`` (mm/s^2) and ``W_J``, ``max_violation``, ``feasible``,
+        ``iterations``, ``message`` and ``simulated`` (simulate_journey's journey y_ca, W and store extremes,
+        ``agrees``)), ``improvement_percent`` of the scheduled design over the others, ``stability`` (the
+        largest closed-loop real part over the speed grid, 1/s), ``segments`` (the scheduled design's)."""
+    say, solver = progress or (lambda s: None), solver or SLSQP(strict=False)
+    if not isinstance(problem.actuator, IdealActuator):
+        raise ValueError("actuator: the journey design's simulation check needs the ideal actuator (eq 14)")
+    eta = float(problem.actuator.eta)
+    t0 = time.time()
+    rows = {"K_o": _design_row(problem, problem.space.x0(), route, "the paper's K_o at every speed", 0, eta)}
+    say(f"K_o at every speed: y_ca {rows['K_o']['ride']['yca']:.3f} mm/s^2, W {rows['K_o']['W_J']:+.2f} J "
+        f"({time.time() - t0:.1f} s incl. compilation)")
+    stages = (("family", family_design(problem), "K_o's family (rho4 varied, the same at every speed)"),
+              ("single", tied_design(problem), "the best single (unscheduled) design"))
+    x_single = None
+    for key, sub, label in stages:
+        rows[key], x = _solve_row(sub, solver, route, label, eta, callbacks)
+        say(f"{label}: {_row_line(rows[key])}")
+        if key == "single" and x is not None:
+            x_single = sub._host(x)
+    rows["scheduled"], x_s = _solve_row(problem, solver, route, f"the schedule over {list(problem.space.knots_m_s)} "
+                                        "m/s", eta, callbacks, x0=x_single)
+    say(f"scheduled: {_row_line(rows['scheduled'])} ({time.time() - t0:.1f} s in all)")
+    res = {"route": route.name, "knots_m_s": list(problem.space.knots_m_s), "eta": float(eta),
+           "mu": float(problem.store.mu), "budget_J": problem.budget,
+           "objective": "worst segment's y_ca (smooth max)" if problem.worst_segment else
+           "journey y_ca (RMS over the running time)", "designs": rows,
+           "improvement_percent": {k: _gain(rows["scheduled"], rows[k]) for k in ("K_o", "family", "single")},
+           "seconds": time.time() - t0}
+    if x_s is not None:
+        rep = problem.report(x_s)
+        res["stability"] = {"max_real_part_1_s": rep["spectral_abscissa"], "speeds_m_s": rep["stability_speeds_m_s"],
+                            "stable": rep["spectral_abscissa"] < 0.0}
+        res["segments"] = rep["segments"]
+    if annotate is not None:
+        annotate(res)
+    if out is not None:
+        save_json(Path(out) / "journey_design.json", res)
+        if x_s is not None:
+            write_schedule(Path(out) / "schedule.toml", problem.space.schedule(x_s))
+    return res
+
+
+def _solve_row(problem, solver, route, label, eta, callbacks, x0=None):
+    try:
+        r = optimize(problem, solver, x0=x0, callbacks=callbacks)
+    except (OptimizationError, FloatingPointError) as e:
+        return {"schedule": None, "message": f"{label}: {e}", "feasible": False}, None
+    return _design_row(problem, r.x, route, f"{label}: {r.message}", r.stats.iterations, eta), r.x
+
+
+def _design_row(problem, x, route, message, iterations, eta) -> dict:
+    rep = problem.report(x)
+    sched = SpeedSchedule.from_dict(rep["schedule"])
+    sim = simulate_journey(route, problem.p, controller=LQR(), rho=sched, eta=eta, mu=problem.store.mu)
+    e, r = sim["journey"]["energy"], sim["journey"]["ride"]
+    viol = float(max(0.0, max(rep["constraints"].values())))
+    agrees = (abs(r["yca"] - rep["journey"]["ride"]["yca"]) <= AGREEMENT_RTOL * abs(r["yca"])
+              and abs(e["W"] - rep["journey"]["W_J"]) <= AGREEMENT_RTOL * (abs(e["E_plus"]) + abs(e["E_minus"])))
+    return {"schedule": rep["schedule"], "objective_mm_s2": rep["objective"], "ride": rep["journey"]["ride"],
+            "W_J": rep["journey"]["W_J"], "max_violation": viol, "feasible": viol <= FEASIBILITY_TOL,
+            "iterations": int(iterations), "message": message,
+            "simulated": {"yca_mm_s2": r["yca"], "W_J": e["W"], "E_plus_J": e["E_plus"], "E_minus_J": e["E_minus"],
+                          "storage_min_J": e["storage_min_J"], "storage_max_J": e["storage_max_J"],
+                          "left_window": e["left_window"], "agrees": bool(agrees)}}
+
+
+def _row_line(row: dict) -> str:
+    if row.get("schedule") is None:
+        return row["message"]
+    return (f"y_ca {row['ride']['yca']:.3f} mm/s^2, W {row['W_J']:+.3f} J, max violation {row['max_violation']:.1e} "
+            f"({row['iterations']} iterations)")
+
+
+def _gain(a: dict, b: dict) -> float | None:
+    """% by which design row ``a`` rides better than ``b`` (journey y_ca; None where either has none)."""
+    if a.get("schedule") is None or b.get("schedule") is None:
+        return None
+    return 100.0 * (1.0 - a["ride"]["yca"] / b["ride"]["yca"])

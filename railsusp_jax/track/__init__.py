@@ -7,10 +7,11 @@ from ._psd import PSD_NAMES, MeasuredPSD, fra, german, get_psd, measured_psd
 from ._synthesis import DEFAULT_BAND_M, TILT_REFERENCE_M, spectral_shape, synthesis_kwargs_from_provenance, synthesize_track
 from ._import import ImportReport, import_track, import_track_pieces
 from ._quality import EN13848_BANDS, track_quality
+from ._route import BUNDLED_ROUTES, Route, Segment, StoreWindow, joined_line, load_route, route_runs
 from ._track import HEADER, Track, TrackError, load_track, make_track, pad_to_common, pad_track, write_track
 
 __all__ = [
     "Track", "TrackError", "load_track", "write_track", "import_track", "ImportReport", "bundled_track", "resolve_track", "synthesize_track", "PSD_NAMES", "measured_psd",
-    "track_quality",
+    "track_quality", "load_route",
     "BUNDLED",
 ]

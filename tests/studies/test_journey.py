@@ -9,7 +9,8 @@ import scipy.signal
 import railsusp_jax as rs
 from railsusp_jax.control import LQR, Passive, Switching, close_loop, lqr_design
 from railsusp_jax.metrics import energy, ride_indices
-from railsusp_jax.studies._journey import Route, Segment, Store, load_route, simulate_journey
+from railsusp_jax.studies._journey import simulate_journey
+from railsusp_jax.track import Route, Segment, StoreWindow, load_route
 
 
 @pytest.fixture(scope="module")
@@ -86,7 +87,7 @@ def test_switching_laws_are_not_journey_controllers_yet(params, pieces):
 
 
 def test_a_stop_starts_the_next_segment_at_rest_and_costs_the_store(params, pieces):
-    store = Store(initial_J=40.0, min_J=0.0, max_J=60.0, self_discharge_W=0.1)
+    store = StoreWindow(initial_J=40.0, min_J=0.0, max_J=60.0, self_discharge_W=0.1)
     route = Route((Segment(pieces[0], 50.0, dwell_s=30.0), Segment(pieces[1], 40.0)), store)
     res = simulate_journey(route, params, eta=0.35, mu=0.0)
     alone = simulate_journey(Route((Segment(pieces[1], 40.0),)), params, eta=0.35, mu=0.0)
