@@ -4,7 +4,9 @@ State: the plant states X (34 vehicle states, or 46 with the electromechanical
 actuators), then
 - W: storage level in J in Table III's convention, the running sum of consumed
   energy from W(0) = E_ini (negative = energy in store; W rising = store draining),
-  dW/dt = P with P the actuators' power, regeneration scaled by (1 - mu):
+  dW/dt = P with P the actuators' power, regeneration scaled by (1 - mu) (with ``E_full``, a full store
+  sheds: the harvest P < 0 is blended out by a logistic, 1/2 two ``relay_width_J`` before E_full and
+  1 - 1e-7 at it):
   ideal actuator: eq (14), P_i = (1 + eta) p_i^+ - (1 - mu)(1 - eta) p_i^-, p_i = U_i zdot_i;
   electromechanical: P_i = (v_a i_a)^+ - (1 - mu)(v_a i_a)^-;
 - h: the mode flag (0: K_o, 1: K_f), a smooth relay with hysteresis: it is set when
@@ -82,6 +84,9 @@ class SwitchingSettings(eqx.Module):
     guard_width_J: float = 1.0  #: the projection is blended in over about this band below it
     guard_smooth_N: float = 1.0  #: softplus width of the smooth force clamp (ideal actuator, N)
     guard_smooth_V: float = 0.05  #: softplus width of the smooth voltage clamp (electromechanical, V)
+    #: storage level of a full store (J, Table III's convention: -E_max); at it the harvest is shed (a logistic,
+    #: 1/2 two ``relay_width_J`` before it); None: the store has no top
+    E_full: float | None = None
 
     def __post_init__(self):
         """Concrete values out of range are refused (ValueError naming the field), traced ones become NaN
@@ -90,6 +95,8 @@ class SwitchingSettings(eqx.Module):
         for name in ("eta", "mu"):
             object.__setattr__(self, name, loss_coefficient(name, getattr(self, name)))
         check_fields(self, SETTINGS_INFO, "SwitchingSettings")
+        if self.E_full is not None:
+            check_fields(self, {"E_full": ("E_full", "J", "any")}, "SwitchingSettings")
 
 
 #: range rules of the SwitchingSettings fields besides eta and mu: name -> (symbol, unit, kind); the time
@@ -207,6 +214,10 @@ class SwitchingSystem(eqx.Module):
             dX = dX.at[jnp.asarray(self.current_rows)].add(dv / self.inductance)
             dX = dX.at[jnp.asarray(self.integrator_rows)].multiply(1.0 - g)
         dW = self.power(y)
+        if s.E_full is not None:  # a full store sheds what is harvested
+            wd = s.relay_width_J / 8.0
+            shed = jax.nn.sigmoid((s.E_full + 16.0 * wd - W) / wd)  # 1/2 two relay widths before E_full, 1 - 1e-7 at it
+            dW = dW + shed * s.power_smooth_W * jax.nn.softplus(-dW / s.power_smooth_W)
         on = jax.nn.sigmoid((W - s.E_th) / s.relay_width_J)
         off = jax.nn.sigmoid((s.E_th - s.hysteresis_J - W) / s.relay_width_J)
         dh = (on * (1 - h) - off * h) / s.relay_time_s

@@ -28,49 +28,91 @@ import equinox as eqx
 import numpy as np
 
 from .._outdir import writes_folder
-from ..control import K_O_RHO, LQR, AbstractController, SpeedSchedule, write_schedule
+from ..control import K_O_RHO, LQR, AbstractController, SpeedSchedule, SwitchingSettings, switching_system, write_schedule
 from ..design import SLSQP, AbstractSolver, IdealActuator, JourneyProblem, OptimizationError, optimize
 from ..design._journey import family_design, tied_design
 from ..design._solution import FEASIBILITY_TOL
 from ..metrics._energy import actuator_signals
 from ..model import VehicleParams, eq14_power_parts
 from ..model._power import loss_coefficient
-from ..simulate import FOHSimulator, wheelset_inputs
+from ..simulate import FOHSimulator, diffrax_simulator, wheelset_inputs
 from ..track import Route, StoreWindow, joined_line, route_runs
 from ._report import save_figure, save_json
 
+#: the switching laws' store is a smooth state (logistic blends): it counts as inside its window within this (J)
+WINDOW_TOL_J = 0.1
+
+
+def journey_settings(store: StoreWindow, eta: float, mu: float, margin_J: float = 2.0,
+                     width_J: float = 1.0) -> SwitchingSettings:
+    """Eq (18) settings for a journey's store window (Table III's convention W = -stored): E_ini = -initial_J,
+    the threshold E_th = -(min_J + margin + width) (so that the guard's full projection, at E_th + margin, lies
+    one guard width above min_J), a full store (E_full = -max_J) sheds its harvest.
+
+    Arguments:
+        store: the route's :class:`~railsusp_jax.track.StoreWindow` (its ``min_J`` must be finite).
+        eta, mu: the actuator and storage losses of eq (14).
+        margin_J, width_J: the guard's margin and width (J).
+
+    Returns:
+        the :class:`~railsusp_jax.control.SwitchingSettings`."""
+    if not math.isfinite(store.min_J):
+        raise ValueError("route [store]: min_J is needed by the switching and guarded controllers (their threshold "
+                         "and guard sit above it)")
+    return SwitchingSettings(E_ini=-store.initial_J, E_th=-(store.min_J + margin_J + width_J), eta=eta, mu=mu,
+                             guard_margin_J=margin_J, guard_width_J=width_J,
+                             E_full=-store.max_J if math.isfinite(store.max_J) else None)
+
+
 def simulate_journey(route: Route, p: VehicleParams | None = None, *, controller: AbstractController | None = None,
-                     rho=K_O_RHO, eta: float = 0.35, mu: float = 0.0) -> dict:
-    """Run a route (module docstring) with the passive vehicle or the LQR loop (weights ``rho`` at every
-    speed or scheduled in speed, the ideal actuator of eq 14 with ``eta``, ``mu``).
+                     rho=K_O_RHO, eta: float = 0.35, mu: float = 0.0, settings: SwitchingSettings | None = None) -> dict:
+    """Run a route (module docstring) with the passive vehicle, the LQR loop (weights ``rho`` at every speed or
+    scheduled in speed, the ideal actuator of eq 14 with ``eta``, ``mu``) or eq (18)'s switching law, with or
+    without the guard, whose storage state carries the store over the journey.
 
     Arguments:
         route: the :class:`Route`.
         p: the vehicle (its speed is each segment's).
-        controller: ``Passive()`` or ``LQR()`` (default); the switching laws are not journey controllers yet.
-        rho: the LQR weights (rho1..rho4), the same at every speed, or a function of the speed (m/s) giving
-            them (a speed schedule: :func:`schedule_weights`).
+        controller: ``Passive()``, ``LQR()`` (default), ``Switching()`` or ``Guarded()``.
+        rho: the LQR weights (rho1..rho4; K_o of eq 18), the same at every speed, or a function of the speed
+            (m/s) giving them (a :class:`~railsusp_jax.control.SpeedSchedule`).
         eta, mu: actuator and storage loss of eq (14), each in [0, 1].
+        settings: the switching laws' :class:`~railsusp_jax.control.SwitchingSettings` (default
+            :func:`journey_settings` of the route's store; their eta and mu are used).
 
     Returns:
         JSON-ready: ``segments`` (per segment: track, speed_m_s, length_m, duration_s, ``ride`` in mm/s^2 and
-        mrad/s^2, ``energy`` E_plus/E_minus/W in J for LQR), ``journey`` (length, duration, time-weighted RMS
-        ``ride``, ``energy`` with ``W`` and the store's ``storage_min_J``, ``storage_max_J``, ``storage_final_J``,
-        its window ``min_J``/``max_J`` (null: no bound), ``left_window``, ``first_below_min_at_s``), and
-        ``storage`` (time s, stored J) samples.
+        mrad/s^2, ``energy`` E_plus/E_minus/W in J of eq 14, with ``store_drawn_J`` for the switching laws),
+        ``journey`` (length, duration, time-weighted RMS ``ride``, ``energy`` with ``W`` and the store's
+        ``storage_min_J``, ``storage_max_J``, ``storage_final_J``, its window ``min_J``/``max_J`` (null: no bound),
+        ``left_window``, ``first_below_min_at_s``), and ``storage`` (time s, stored J) samples.
     """
     controller = LQR() if controller is None else controller
-    if not isinstance(controller, AbstractController) or controller.switching:
-        raise ValueError(f"controller: Passive() or LQR() for a journey, got {controller!r}")
+    if not isinstance(controller, AbstractController):
+        raise ValueError(f"controller: Passive(), LQR(), Switching() or Guarded() for a journey, got {controller!r}")
     p = VehicleParams() if p is None else p
     eta, mu = float(loss_coefficient("eta", eta)), float(loss_coefficient("mu", mu))
-    segs, samples, events, t0 = [], [], [], 0.0
+    if controller.switching:
+        settings = journey_settings(route.store, eta, mu) if settings is None else settings
+        eta, mu = float(settings.eta), float(settings.mu)
+    segs, samples, events, t0, state = [], [], [], 0.0, None
     for run in route_runs(route):
-        t0 = _run_segments([route.segments[i] for i in run], p, controller, rho, eta, mu, t0, segs, samples)
-        events.append((sum(x["dW"].size for x in samples), route.segments[run[-1]].dwell_s))
-        t0 += route.segments[run[-1]].dwell_s
+        t0, state = _run_segments([route.segments[i] for i in run], p, controller, rho, eta, mu, settings, t0, state,
+                                  segs, samples)
+        dwell = route.segments[run[-1]].dwell_s
+        events.append((sum(x["dW"].size for x in samples), dwell))
+        t0 += dwell
+        if state is not None:  # at rest after the stop; the store loses its self-discharge
+            n = state.shape[0] - 3
+            state = state.at[:n].set(0.0).at[n].add(route.store.self_discharge_W * dwell)
     t = np.concatenate([x["t"] for x in samples])
-    stored, lo_at = _store_path(np.concatenate([x["dW"] for x in samples]), events, route.store)
+    if controller.switching:
+        stored = np.r_[route.store.initial_J, np.concatenate([x["stored"] for x in samples])]
+        tol = WINDOW_TOL_J
+    else:
+        stored = _store_path(np.concatenate([x["dW"] for x in samples]), events, route.store)
+        tol = 0.0
+    below = np.flatnonzero(stored < route.store.min_J - tol)
     sq, wts = np.concatenate([x["sq"] for x in samples]), np.concatenate([x["dt"] for x in samples])
     rms = np.sqrt((sq * wts[:, None]).sum(0) / wts.sum())
     ride = dict(zip(("yc", "yc1", "yc2", "psic", "thetac"), (float(v) * 1e3 for v in rms)))
@@ -84,8 +126,10 @@ def simulate_journey(route: Route, p: VehicleParams | None = None, *, controller
         journey["energy"] = {**E, "storage_min_J": float(stored.min()), "storage_max_J": float(stored.max()),
                              "storage_final_J": float(stored[-1]), "initial_J": st.initial_J,
                              "min_J": st.min_J if math.isfinite(st.min_J) else None,  # null: no bound
-                             "max_J": st.max_J if math.isfinite(st.max_J) else None, "left_window": bool(lo_at is not None),
-                             "first_below_min_at_s": None if lo_at is None else float(np.r_[0.0, t][lo_at])}
+                             "max_J": st.max_J if math.isfinite(st.max_J) else None,
+                             "left_window": bool(below.size or stored.max() > st.max_J + tol),
+                             "window_tolerance_J": tol,
+                             "first_below_min_at_s": float(np.r_[0.0, t][below[0]]) if below.size else None}
     return {"route": route.name, "controller": controller.name, "eta": eta, "mu": mu, "segments": segs,
             "journey": journey, "storage": {"t_s": np.r_[0.0, t].tolist(), "stored_J": stored.tolist()}}
 
@@ -94,19 +138,31 @@ def simulate_journey(route: Route, p: VehicleParams | None = None, *, controller
 _RIDE = (("yc", "yc_dd"), ("yc1", "yc1_dd"), ("yc2", "yc2_dd"), ("psic", "psic_dd"), ("thetac", "thetac_dd"))
 
 
-def _run_segments(segs, p, controller, rho, eta, mu, t0, out, samples) -> float:
-    """One run of consecutive segments on their joined line (module docstring): appends each segment's
-    JSON to ``out`` and its samples (times, interval works, squared outputs, dt) to ``samples``; returns
-    the time at its end (s)."""
+def _segment_run(controller, p, rho, settings, w, dt, state):
+    """(Simulation, final state) of one segment: the FOH run of a linear loop, the diffrax run of eq (18)."""
+    weights = rho(p.speed) if callable(rho) else rho
+    if controller.switching:
+        sysm = switching_system(p, weights_o=weights, settings=settings, guarded=controller.guarded)
+        sim = _switching_run(sysm, w, dt, sysm.initial_state() if state is None else state)
+    else:
+        sysm, _ = controller.system(p, weights)
+        sim = _foh(sysm, w, dt, np.zeros(sysm.A.shape[0]) if state is None else state)
+    return sim, sim.x_final
+
+
+def _run_segments(segs, p, controller, rho, eta, mu, settings, t0, state, out, samples):
+    """One run of consecutive segments on their joined line (module docstring), from ``state`` (None: at rest;
+    the switching laws' state carries the store): appends each segment's JSON to ``out`` and its samples
+    (times, interval works, squared outputs, dt, stored J) to ``samples``; returns (time at its end s, the
+    switching laws' final state or None)."""
     line, starts = joined_line([s.track for s in segs])
     w_line = np.asarray(wheelset_inputs(line, p)[0])  # spatial: the speed only sets dt
-    x = None
+    x = state if controller.switching else None
     for j, (s, a, b) in enumerate(zip(segs, starts, starts[1:] + [w_line.shape[0]])):
-        sysm, _ = controller.system(p.replace(speed=float(s.speed)), rho(s.speed) if callable(rho) else rho)
         lo = a - 1 if j else 0  # the interval into a segment's first sample is the segment's
         dt = float(line.spacing) / s.speed
-        sim = _foh(sysm, w_line[lo:b], dt, x if x is not None else np.zeros(sysm.A.shape[0]))
-        x, y, names = sim.x_final, np.asarray(sim.y), sysm.outputs
+        sim, x = _segment_run(controller, p.replace(speed=float(s.speed)), rho, settings, w_line[lo:b], dt, x)
+        y, names = np.asarray(sim.y), sim.outputs
         own = y[1:] if j else y  # the boundary sample's output is the previous segment's
         acc = np.stack([own[:, names.index(n)] for _, n in _RIDE], 1)
         ride = {k: float(v) * 1e3 for (k, _), v in zip(_RIDE, np.sqrt(np.mean(acc ** 2, axis=0)))}
@@ -119,12 +175,17 @@ def _run_segments(segs, p, controller, rho, eta, mu, t0, out, samples) -> float:
             Ep, Em = float(np.trapezoid(pos, dx=dt)), float(np.trapezoid(neg, dx=dt))
             energy = {"E_plus": Ep, "E_minus": Em, "W": Ep + Em}
         n = y.shape[0] - 1
+        row = {"t": t0 + dt * np.arange(1, n + 1), "dW": 0.5 * dt * (power[1:] + power[:-1]), "sq": acc ** 2,
+               "dt": np.full(acc.shape[0], dt)}
+        if controller.switching:
+            W = y[:, names.index("storage_J")]
+            energy["store_drawn_J"] = float(W[-1] - W[0])  # eq (14) through the smooth store, shedding included
+            row["stored"] = -W[1:]
         out.append({"track": s.track.name, "speed_m_s": s.speed, "length_m": n * float(line.spacing),
                     "duration_s": n * dt, "dwell_s": s.dwell_s, "ride": ride, "energy": energy})
-        samples.append({"t": t0 + dt * np.arange(1, n + 1), "dW": 0.5 * dt * (power[1:] + power[:-1]),
-                        "sq": acc ** 2, "dt": np.full(acc.shape[0], dt)})
+        samples.append(row)
         t0 += n * dt
-    return t0
+    return t0, x if controller.switching else None
 
 
 @eqx.filter_jit
@@ -132,9 +193,18 @@ def _foh(system, w, dt, x0):
     return FOHSimulator()(system, w, dt, x0=x0)
 
 
+@eqx.filter_jit
+def _switching_run(system, w, dt, x0):
+    return diffrax_simulator(rtol=SWITCHING_RTOL, atol=SWITCHING_ATOL)(system, w, dt, x0=x0)
+
+
+#: tolerances of the switching laws' diffrax runs over a journey
+SWITCHING_RTOL, SWITCHING_ATOL = 1e-8, 1e-10
+
+
 def _store_path(dW, events, store: StoreWindow):
     """Stored energy (J) before every interval and after the last: initial - sum of W, held at max_J when full,
-    self-discharge at each stop; the first index below min_J (None if never)."""
+    self-discharge at each stop."""
     s = np.empty(dW.size + 1)
     s[0] = store.initial_J
     stops = {i: d for i, d in events}
@@ -144,8 +214,7 @@ def _store_path(dW, events, store: StoreWindow):
         if i + 1 in stops:
             cur -= store.self_discharge_W * stops[i + 1]
         s[i + 1] = cur
-    below = np.flatnonzero(s < store.min_J)
-    return s, (int(below[0]) if below.size else None)
+    return s
 
 
 def journey_figure(res: dict, path) -> None:

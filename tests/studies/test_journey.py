@@ -4,13 +4,17 @@ over the boundary; scipy.signal.lsim per segment); the store over a stop; route 
 
 import numpy as np
 import pytest
+import scipy.integrate
 import scipy.signal
 
 import railsusp_jax as rs
-from railsusp_jax.control import LQR, Passive, Switching, close_loop, lqr_design
+
+from railsusp_jax.control import LQR, Guarded, Passive, Switching, close_loop, lqr_design, switching_system
 from railsusp_jax.metrics import energy, ride_indices
-from railsusp_jax.studies._journey import simulate_journey
-from railsusp_jax.track import Route, Segment, StoreWindow, load_route
+from railsusp_jax.simulate import wheelset_inputs
+from railsusp_jax.studies._journey import journey_settings, simulate_journey
+from railsusp_jax.track import Route, Segment, StoreWindow, joined_line, load_route
+from tests.control.test_switching import _numpy_rhs
 
 
 @pytest.fixture(scope="module")
@@ -81,9 +85,78 @@ def test_two_segments_at_two_speeds_match_an_independent_transcription(params, p
     assert abs(alone["segments"][0]["ride"]["yca"] / res["segments"][1]["ride"]["yca"] - 1) > 1e-4
 
 
-def test_switching_laws_are_not_journey_controllers_yet(params, pieces):
-    with pytest.raises(ValueError, match=r"controller: Passive\(\) or LQR\(\) for a journey"):
+def _transcribed_guarded_journey(params, route, settings, rho):
+    """solve_ivp over each segment of a stop-free route: the NumPy transcription of the guarded loop
+    (tests/control/test_switching.py) at the segment's speed, plus the full store's shedding, from the previous
+    segment's final state (the plant state, the store, the relay and the ramp carried over the boundary)."""
+    line, starts = joined_line([s.track for s in route.segments])
+    w_line = np.asarray(wheelset_inputs(line, params)[0])
+    soft = lambda x, e: e * np.logaddexp(0.0, x / e)  # noqa: E731
+    sig = lambda x: 0.5 * (1 + np.tanh(0.5 * x))  # noqa: E731
+    Z, out = None, []
+    for j, (seg, a, b) in enumerate(zip(route.segments, starts, starts[1:] + [w_line.shape[0]])):
+        sysm = switching_system(params.replace(speed=seg.speed), weights_o=rho, settings=settings, guarded=True)
+        w, dt = w_line[(a - 1 if j else 0):b], float(line.spacing) / seg.speed
+        rhs0, parts, ts = _numpy_rhs(sysm, w, dt)
+        n = sysm.n_plant
+
+        def rhs(t, Zt, rhs0=rhs0, n=n):
+            d = rhs0(t, Zt)
+            shed = sig((settings.E_full + 2 * settings.relay_width_J - Zt[n]) / (settings.relay_width_J / 8))
+            d[n] += shed * soft(-d[n], settings.power_smooth_W)
+            return d
+
+        Z = np.asarray(sysm.initial_state()) if Z is None else Z
+        Zs = [Z]
+        for k in range(len(ts) - 1):
+            Z = scipy.integrate.solve_ivp(rhs, (ts[k], ts[k + 1]), Z, method="DOP853", rtol=1e-11, atol=1e-13).y[:, -1]
+            Zs.append(Z)
+        ys = np.array([parts(t, z)[4] for t, z in zip(ts, Zs)])
+        own = slice(1 if j else 0, None)
+        o = sysm.base_outputs
+        acc = [np.sqrt(np.mean(ys[own, o.index(c)] ** 2)) for c in ("yc_dd", "yc1_dd", "yc2_dd")]
+        out.append({"yca": 1e3 * np.mean(acc), "stored": -np.array([z[n] for z in Zs])[own]})
+    return out
+
+
+def test_guarded_journey_agrees_with_solve_ivp_across_a_boundary(params, pieces):
+    """Two segments at 50 and 35 m/s with a store of 0..2.2 J starting at 2 J: the guard (its level 1/2 at 1.5 J)
+    and the full store's shedding both act. The diffrax journey against the transcription:
+    each segment's ride to 1e-5, the store along the whole run to 0.05 J."""
+    a, b = pieces[0].crop(0.0, 200.0), pieces[1].crop(300.25, 450.0)
+    store = StoreWindow(initial_J=2.0, min_J=0.0, max_J=2.2)
+    route = Route((Segment(a, 50.0), Segment(b, 35.0)), store)
+    settings = journey_settings(store, 0.35, 0.15)
+    res = simulate_journey(route, params, controller=Guarded(), settings=settings)
+    ref = _transcribed_guarded_journey(params, route, settings, rs.K_O_RHO)
+    stored = np.asarray(res["storage"]["stored_J"])[1:]
+    got = np.split(stored, [len(ref[0]["stored"]) - 1])
+    for seg, r, s in zip(res["segments"], ref, got):
+        assert seg["ride"]["yca"] == pytest.approx(r["yca"], rel=1e-5)
+    np.testing.assert_allclose(stored, np.concatenate([ref[0]["stored"][1:], ref[1]["stored"]]), atol=0.05)
+    e = res["journey"]["energy"]
+    assert e["storage_min_J"] >= 0.0 and e["storage_max_J"] <= 2.2 and not e["left_window"]
+    assert stored.min() < 1.6 and stored.max() > 2.1  # the guard and the shedding (from 0.1 J below the top) act
+
+
+def test_switching_laws_need_a_floor(params, pieces):
+    with pytest.raises(ValueError, match=r"route \[store\]: min_J is needed"):
         simulate_journey(Route((Segment(pieces[0], 50.0),)), params, controller=Switching())
+
+
+@pytest.mark.parametrize("route_name", ["stress_route", pytest.param("paddington_bristol", marks=pytest.mark.slow)])
+def test_the_guard_keeps_the_store_in_its_window(params, route_name):
+    """The bundled routes with eta 0.35, mu 0.1: LQR (K_o at every speed) leaves the store window, the guarded
+    law keeps the store inside [min_J, max_J] along the whole journey (exactly, no tolerance)."""
+    route = load_route(route_name)
+    lqr = simulate_journey(route, params, eta=0.35, mu=0.1)
+    guarded = simulate_journey(route, params, controller=Guarded(), eta=0.35, mu=0.1)
+    assert lqr["journey"]["energy"]["left_window"]
+    e = guarded["journey"]["energy"]
+    assert route.store.min_J <= e["storage_min_J"] and e["storage_max_J"] <= route.store.max_J, e
+    assert not e["left_window"]
+    stored = np.asarray(guarded["storage"]["stored_J"])
+    assert stored.size == len(guarded["storage"]["t_s"]) and np.all(np.isfinite(stored))
 
 
 def test_a_stop_starts_the_next_segment_at_rest_and_costs_the_store(params, pieces):
