@@ -245,6 +245,11 @@ def gain_echo(p: VehicleParams, rho) -> dict:
     return {"matrix": np.asarray(sol.K, dtype=float).tolist(), "riccati_residual": float(diag["residual"]), **out}
 
 
+def progress_line(msg: str) -> None:
+    """One progress line on stderr (a library study's ``progress``)."""
+    print(f"  {msg}", file=sys.stderr, flush=True)
+
+
 def check_plot(args) -> None:
     """--plot: a .png name, not an existing file unless --force (refused before any work)."""
     if args.plot is None:

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 from ..control import CONTROLLERS
+from ..control._schedule import read_schedule
 from ..studies._journey import journey_figure, simulate_journey
 from ..track import load_route
-from ._common import INPUTS_KEY, check_plot, emit, energy_parent, inputs_echo, json_parent, vehicle, vehicle_parent, weights_parent
+from ._common import (INPUTS_KEY, check_plot, emit, energy_parent, inputs_echo, json_parent, progress_line, vehicle,
+                      vehicle_parent, weights, weights_parent)
 
 
 def add_parser(sub):
@@ -13,8 +15,13 @@ def add_parser(sub):
                         parents=[vehicle_parent(), weights_parent(), energy_parent(), json_parent()])
     jp.add_argument("route", help="a route TOML file ([[segment]] track, speed, start_m, end_m, dwell_s; [store]) or "
                                   "a bundled route's name (paddington_bristol: a 20.5 km stand-in of synthetic sections)")
-    jp.add_argument("--controller", default="lqr", choices=["passive", "lqr"],
-                    help="the passive vehicle or the LQR loop (the --rho weights at every segment's speed)")
+    jp.add_argument("--controller", default="lqr", choices=["passive", "lqr", "switching", "guarded"],
+                    help="the passive vehicle, the LQR loop (the --rho weights, or the --schedule, at every segment's "
+                         "speed), eq (18)'s switching law or the guarded law (their store: the route's [store] "
+                         "window, threshold and guard above min_J, shedding at max_J)")
+    jp.add_argument("--schedule", default=None, metavar="FILE.toml",
+                    help="LQR weights scheduled in speed (the schedule.toml of optimize --route; instead of --rho)")
+    jp.add_argument("--quiet", action="store_true", help="no per-segment progress on stderr")
     jp.add_argument("--plot", default=None, metavar="FILE.png", help="the store and the speed over the journey")
     jp.add_argument("--force", action="store_true", help="replace an existing --plot file")
     jp.set_defaults(func=run)
@@ -26,11 +33,19 @@ def run(args) -> int:
     check_plot(args)
     p = vehicle(args)
     route = load_route(args.route)
-    lqr = args.controller == "lqr"
-    res = simulate_journey(route, p, controller=CONTROLLERS[args.controller](), rho=args.rho, eta=args.eta, mu=args.mu)
-    res[INPUTS_KEY] = inputs_echo(args, p=p, act="ideal" if lqr else "passive", rho=args.rho if lqr else False,
-                                  tracks=[s.track for s in route.segments], eta=args.eta if lqr else None,
-                                  mu=args.mu if lqr else None, route=str(args.route))
+    controller = CONTROLLERS[args.controller]()
+    gain = controller.has_gain
+    if args.schedule is not None and (args.rho is not None or not gain):
+        raise ValueError("--schedule: the scheduled weights replace --rho (and the passive vehicle has none)")
+    schedule = None if args.schedule is None else read_schedule(args.schedule)
+    rho = schedule if schedule is not None else weights(args)
+    res = simulate_journey(route, p, controller=controller, rho=rho, eta=args.eta, mu=args.mu,
+                           progress=None if args.quiet else progress_line)
+    res[INPUTS_KEY] = inputs_echo(args, p=p, act="ideal" if gain else "passive",
+                                  rho=rho if gain and schedule is None else False,  # a schedule: its own block
+                                  tracks=[s.track for s in route.segments], eta=args.eta if gain else None,
+                                  mu=args.mu if gain else None, route=str(args.route),
+                                  schedule=None if schedule is None else schedule.to_dict())
     text = _text(res)
     if args.plot is not None:
         journey_figure(res, args.plot)

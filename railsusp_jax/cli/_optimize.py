@@ -8,11 +8,13 @@ from pathlib import Path
 import numpy as np
 
 from ..design import (SLSQP, AugmentedLagrangian, CoDesignProblem, DesignSpace, ElectromechanicalActuator,
-                      Eq17Actuator, IdealActuator, Limits, OptimizationError, SpectralProblem, Store, TrustConstr)
+                      Eq17Actuator, IdealActuator, JourneyProblem, Limits, OptimizationError, ScheduleSpace,
+                      SpectralProblem, Store, TrustConstr)
+from ..design._journey import JOURNEY_FTOL
 from ..model import ActuatorParams, dump_config
-from ..studies import run_codesign, run_design_map, run_ensemble, run_spectral_design
+from ..studies import run_codesign, run_design_map, run_ensemble, run_journey_design, run_spectral_design
 from ..studies._ensemble import TrackClass
-from ..track import BUNDLED, PSD_NAMES, resolve_track
+from ..track import BUNDLED, PSD_NAMES, load_route, resolve_track
 from .._fileio import atomic_write_text
 from ._common import (INPUTS_KEY, SPECTRAL_BAND_M, actuator, emit, finite, gain_echo, inputs_echo, json_parent, psd_source,
                       nonneg, nonneg_int, parse_band, positive, positive_int, tool_echo, track_meta, unit_interval, vehicle,
@@ -53,6 +55,16 @@ def add_parser(sub):
                    help="write the optimum as a TOML config ([vehicle], [actuator], [controller] rho1..rho4, every "
                         "float exact) that --config reads back: `simulate --config FILE.toml --controller lqr` on "
                         "the same track reproduces its ride and exact W (not with --design-map)")
+    r = o.add_argument_group("journey (a route at its own speeds: the LQR weights scheduled in speed)")
+    r.add_argument("--route", default=None, metavar="ROUTE.toml|NAME",
+                   help="design for a route (a route file or a bundled route: paddington_bristol, stress_route): "
+                        "K_o at every speed, K_o's family, the best single design and the scheduled design, each "
+                        "checked by simulating the journey; the journey's net W <= --budget (ideal actuator)")
+    r.add_argument("--schedule", default=None, metavar="V1,V2,...",
+                   help="speed knots of the schedule in m/s (log-weights piecewise linear between them; default: "
+                        "the route's lowest, middle and highest speed)")
+    r.add_argument("--worst-segment", action="store_true",
+                   help="minimise the worst segment's y_ca instead of the journey's (RMS over the running time)")
     m = o.add_argument_group("design map (best design over an (eta, mu) grid, by continuation on one variable)")
     m.add_argument("--design-map", nargs="+", metavar="AXIS=LO:HI:N", default=None,
                    help="e.g. eta=0.05:0.5:50 mu=0:0.5:50 (ideal actuator: the map is y*(r), r = (1-mu)(1-eta)/(1+eta)); "
@@ -467,6 +479,70 @@ def _spectral(args, p) -> int:
         echo_of(args, p, tracks=files), p)
 
 
+def parse_knots(spec: str | None, route) -> tuple:
+    """--schedule V1,V2,...: increasing speeds (m/s); None: the route's lowest, middle and highest speed."""
+    if spec is None:
+        v = sorted({s.speed for s in route.segments})
+        return tuple(sorted({v[0], round(0.5 * (v[0] + v[-1]), 1), v[-1]}))
+    try:
+        knots = tuple(float(x) for x in spec.split(",") if x.strip())
+    except ValueError:
+        raise ValueError(f"--schedule: comma-separated speeds in m/s, got {spec!r}") from None
+    if not knots or any(not (1.0 <= k <= 100.0) for k in knots) or any(b <= a for a, b in zip(knots, knots[1:])):
+        raise ValueError(f"--schedule: increasing speeds in 1..100 m/s, got {spec!r}")
+    return knots
+
+
+def _route(args, p) -> int:
+    if args.actuator != "ideal":
+        raise ValueError("--route: the ideal actuator only (eq 14 with --eta, --mu: the journey check simulates it)")
+    for opt, given in (("--resume", args.resume), ("--ensemble", args.ensemble is not None),
+                       ("--design-map", args.design_map is not None), ("--domain spectral", args.domain == "spectral"),
+                       ("--write-config", args.write_config is not None), ("--validate", args.validate is not None)):
+        if given:
+            raise ValueError(f"--route and {opt}: one at a time")
+    route = load_route(args.route)
+    knots = parse_knots(args.schedule, route)
+    base = DesignSpace.from_spec(args.vary, None, args.bounds, rho=weights(args))
+    problem = JourneyProblem(route, p, ScheduleSpace(base, knots), IdealActuator(eta=args.eta), Store(mu=args.mu),
+                             budget=args.budget, worst_segment=args.worst_segment, limits=limits_of(args))
+
+    def iteration(e):
+        if not args.quiet:
+            print(f"  iter {e['iteration']:3d}: objective {e['objective']:.6f}, max violation "
+                  f"{e['max_violation']:.2e} ({e['seconds']:.1f} s)", file=sys.stderr, flush=True)
+
+    return _study(args, "journey design", lambda progress, annotate: run_journey_design(
+        problem, route, solver=SLSQP(maxiter=args.maxiter, tol=JOURNEY_FTOL, strict=False), out=args.out, force=args.force,
+        progress=progress, callbacks=[iteration], annotate=annotate), journey_design_text,
+        echo_of(args, p, [s.track for s in route.segments], route=str(args.route), knots_m_s=list(knots)))
+
+
+def journey_design_text(res: dict) -> str:
+    """The four designs of a journey as a table, with the scheduled design's gain over each."""
+    names = {"K_o": "K_o at every speed", "family": "K_o's family (rho4)", "single": "best single design",
+             "scheduled": f"scheduled ({', '.join(f'{v:g}' for v in res['knots_m_s'])} m/s)"}
+    lines = [f"journey design: {res['route']}, eta {res['eta']:g}, mu {res['mu']:g}, W <= {res['budget_J']:g} J over "
+             f"the journey; objective: {res['objective']}",
+             f"{'design':34s} {'y_ca (mm/s^2)':>14s} {'W (J)':>9s} {'store min..max (J)':>20s} {'feasible':>9s}"]
+    for k, d in res["designs"].items():
+        if d.get("schedule") is None:
+            lines.append(f"{names[k]:34s} {d['message']}")
+            continue
+        sim = d["simulated"]
+        lines.append(f"{names[k]:34s} {d['ride']['yca']:14.3f} {d['W_J']:+9.2f} "
+                     f"{sim['storage_min_J']:9.1f}..{sim['storage_max_J']:<9.1f} {'yes' if d['feasible'] else 'NO':>9s}"
+                     + ("" if sim["agrees"] else "  (simulation DISAGREES)"))
+    g = res["improvement_percent"]
+    lines.append("scheduled vs " + ", ".join(f"{k}: {v:+.2f} %" for k, v in g.items() if v is not None)
+                 + " (ride; + is better)")
+    st = res.get("stability")
+    if st:
+        lines.append(f"stability: max Re(lambda) {st['max_real_part_1_s']:.4f} 1/s over {len(st['speeds_m_s'])} speeds "
+                     f"{min(st['speeds_m_s']):g}..{max(st['speeds_m_s']):g} m/s ({'stable' if st['stable'] else 'UNSTABLE'})")
+    return "\n".join(lines) + "\n"
+
+
 def _validation(args, tracks) -> list:
     """The --validate tracks; by default the other bundled tracks where every --tracks is bundled, none for
     a user's files (bundled stand-ins only when asked: --validate section2,section3)."""
@@ -513,6 +589,11 @@ def write_config(args, p, act: ActuatorParams, rho, res: dict) -> None:
 def run(args) -> int:
     _check_write_config(args)
     p = vehicle(args)
+    if args.route is not None:
+        return _route(args, p)
+    for opt, given in (("--schedule", args.schedule is not None), ("--worst-segment", args.worst_segment)):
+        if given:
+            raise ValueError(f"{opt}: with --route only (a journey's speed schedule)")
     if args.domain == "spectral":
         if args.ensemble is not None or args.design_map is not None:
             raise ValueError("--domain spectral: without --ensemble or --design-map")

@@ -42,6 +42,9 @@ from ._space import DesignSpace
 
 #: stability is checked at this many speeds spread over the envelope (besides the knots and segment speeds)
 STABILITY_GRID = 25
+#: SLSQP's ftol for journey designs: the journey ride to ~1e-6 relative (measured on the bundled route: 39
+#: iterations from K_o instead of 73 at the default 1e-10, the optimum 5e-6 relative higher)
+JOURNEY_FTOL = 1e-6
 #: sharpness of the smooth maximum of the segments' ride (1 / (mm/s^2)): bias <= ln(segments) / 20 mm/s^2
 WORST_SEGMENT_SHARPNESS = 20.0
 

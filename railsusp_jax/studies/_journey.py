@@ -30,7 +30,7 @@ import numpy as np
 from .._outdir import writes_folder
 from ..control import K_O_RHO, LQR, AbstractController, SpeedSchedule, SwitchingSettings, switching_system, write_schedule
 from ..design import SLSQP, AbstractSolver, IdealActuator, JourneyProblem, OptimizationError, optimize
-from ..design._journey import family_design, tied_design
+from ..design._journey import JOURNEY_FTOL, family_design, tied_design
 from ..design._solution import FEASIBILITY_TOL
 from ..metrics._energy import actuator_signals
 from ..model import VehicleParams, eq14_power_parts
@@ -65,7 +65,8 @@ def journey_settings(store: StoreWindow, eta: float, mu: float, margin_J: float 
 
 
 def simulate_journey(route: Route, p: VehicleParams | None = None, *, controller: AbstractController | None = None,
-                     rho=K_O_RHO, eta: float = 0.35, mu: float = 0.0, settings: SwitchingSettings | None = None) -> dict:
+                     rho=K_O_RHO, eta: float = 0.35, mu: float = 0.0, settings: SwitchingSettings | None = None,
+                     progress=None) -> dict:
     """Run a route (module docstring) with the passive vehicle, the LQR loop (weights ``rho`` at every speed or
     scheduled in speed, the ideal actuator of eq 14 with ``eta``, ``mu``) or eq (18)'s switching law, with or
     without the guard, whose storage state carries the store over the journey.
@@ -79,6 +80,7 @@ def simulate_journey(route: Route, p: VehicleParams | None = None, *, controller
         eta, mu: actuator and storage loss of eq (14), each in [0, 1].
         settings: the switching laws' :class:`~railsusp_jax.control.SwitchingSettings` (default
             :func:`journey_settings` of the route's store; their eta and mu are used).
+        progress: a callable given one line after each segment.
 
     Returns:
         JSON-ready: ``segments`` (per segment: track, speed_m_s, length_m, duration_s, ``ride`` in mm/s^2 and
@@ -95,10 +97,16 @@ def simulate_journey(route: Route, p: VehicleParams | None = None, *, controller
     if controller.switching:
         settings = journey_settings(route.store, eta, mu) if settings is None else settings
         eta, mu = float(settings.eta), float(settings.mu)
-    segs, samples, events, t0, state = [], [], [], 0.0, None
+    segs, samples, events, t0, state, clock = [], [], [], 0.0, None, time.time()
+
+    def said(seg):
+        if progress is not None:
+            progress(f"segment {len(segs)}/{len(route.segments)}: {seg['track']} at {seg['speed_m_s']:g} m/s, y_ca "
+                     f"{seg['ride']['yca']:.2f} mm/s^2 ({time.time() - clock:.1f} s)")
+
     for run in route_runs(route):
         t0, state = _run_segments([route.segments[i] for i in run], p, controller, rho, eta, mu, settings, t0, state,
-                                  segs, samples)
+                                  segs, samples, said)
         dwell = route.segments[run[-1]].dwell_s
         events.append((sum(x["dW"].size for x in samples), dwell))
         t0 += dwell
@@ -150,7 +158,7 @@ def _segment_run(controller, p, rho, settings, w, dt, state):
     return sim, sim.x_final
 
 
-def _run_segments(segs, p, controller, rho, eta, mu, settings, t0, state, out, samples):
+def _run_segments(segs, p, controller, rho, eta, mu, settings, t0, state, out, samples, said):
     """One run of consecutive segments on their joined line (module docstring), from ``state`` (None: at rest;
     the switching laws' state carries the store): appends each segment's JSON to ``out`` and its samples
     (times, interval works, squared outputs, dt, stored J) to ``samples``; returns (time at its end s, the
@@ -184,6 +192,7 @@ def _run_segments(segs, p, controller, rho, eta, mu, settings, t0, state, out, s
         out.append({"track": s.track.name, "speed_m_s": s.speed, "length_m": n * float(line.spacing),
                     "duration_s": n * dt, "dwell_s": s.dwell_s, "ride": ride, "energy": energy})
         samples.append(row)
+        said(out[-1])
         t0 += n * dt
     return t0, x if controller.switching else None
 
@@ -273,7 +282,7 @@ def run_journey_design(problem: JourneyProblem, route: Route, *, solver: Abstrac
     Arguments:
         problem: the :class:`~railsusp_jax.design.JourneyProblem` (its space's knots: the schedule's).
         route: the route it was built from (the simulation check runs it with ``simulate_journey``).
-        solver: default ``SLSQP(strict=False)``.
+        solver: default ``SLSQP(tol=JOURNEY_FTOL, strict=False)``.
         out: folder for journey_design.json and schedule.toml (the scheduled design, :func:`read_schedule`).
         progress: a callable given one line per stage; ``callbacks``: the solver's per-iteration callables.
         annotate: completes the result before its files are written.
@@ -284,7 +293,7 @@ def run_journey_design(problem: JourneyProblem, route: Route, *, solver: Abstrac
         ``iterations``, ``message`` and ``simulated`` (simulate_journey's journey y_ca, W and store extremes,
         ``agrees``)), ``improvement_percent`` of the scheduled design over the others, ``stability`` (the
         largest closed-loop real part over the speed grid, 1/s), ``segments`` (the scheduled design's)."""
-    say, solver = progress or (lambda s: None), solver or SLSQP(strict=False)
+    say, solver = progress or (lambda s: None), solver or SLSQP(tol=JOURNEY_FTOL, strict=False)
     if not isinstance(problem.actuator, IdealActuator):
         raise ValueError("actuator: the journey design's simulation check needs the ideal actuator (eq 14)")
     eta = float(problem.actuator.eta)

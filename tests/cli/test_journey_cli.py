@@ -78,3 +78,68 @@ def test_the_bundled_route(capsys):
     e = d["journey"]["energy"]
     assert e["left_window"] == (e["storage_min_J"] < e["min_J"]) and e["max_J"] == 500.0
     assert d["journey"]["duration_s"] == pytest.approx(d["journey"]["running_s"] + 150.0)
+
+
+SHORT_ROUTE = """[[segment]]
+track = "section1"
+speed = 50.0
+end_m = 150.0
+
+[[segment]]
+track = "section1"
+speed = 35.0
+start_m = 150.25
+end_m = 300.0
+
+[store]
+initial_J = 20.0
+min_J = 0.0
+max_J = 40.0
+"""
+
+
+def test_optimize_route_writes_a_schedule_that_journey_reads_back(tmp_path, capsys):
+    """optimize --route: four designs each checked in simulation, schedule.toml written; journey --schedule runs
+    it and gives the scheduled design's journey ride; the guarded law over the same route stays in its window."""
+    f = tmp_path / "short.toml"
+    f.write_text(SHORT_ROUTE)
+    out = tmp_path / "design"
+    assert main(["optimize", "--route", str(f), "--schedule", "35,50", "--mu", "0.1", "--lateral-acceleration", "0",
+                 "--out", str(out), "--json", "--quiet"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert set(d["designs"]) == {"K_o", "family", "single", "scheduled"}
+    for k in ("family", "single", "scheduled"):
+        assert d["designs"][k]["feasible"] and d["designs"][k]["simulated"]["agrees"], k
+        assert d["designs"][k]["W_J"] <= 1e-6
+    assert d["stability"]["stable"] and d["inputs"]["knots_m_s"] == [35.0, 50.0]
+    assert json.loads((out / "journey_design.json").read_text())["designs"]["scheduled"] == d["designs"]["scheduled"]
+    assert main(["journey", str(f), "--schedule", str(out / "schedule.toml"), "--mu", "0.1", "--json"]) == 0
+    j = json.loads(capsys.readouterr().out)
+    assert abs(j["journey"]["ride"]["yca"] - d["designs"]["scheduled"]["ride"]["yca"]) < 1e-6 * j["journey"]["ride"]["yca"]
+    assert j["inputs"]["schedule"]["knots_m_s"] == [35.0, 50.0]
+    assert main(["journey", str(f), "--controller", "guarded", "--mu", "0.1", "--json", "--quiet"]) == 0
+    g = json.loads(capsys.readouterr().out)
+    assert g["controller"] == "guarded" and not g["journey"]["energy"]["left_window"]
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["optimize", "--route", "paddington_bristol", "--schedule", "50,35"], "--schedule: increasing speeds"),
+    (["optimize", "--route", "paddington_bristol", "--schedule", "abc"], "--schedule: comma-separated speeds"),
+    (["optimize", "--route", "paddington_bristol", "--actuator", "eq17"], "--route: the ideal actuator only"),
+    (["optimize", "--schedule", "35,50"], "--schedule: with --route only"),
+    (["optimize", "--route", "nosuch.toml"], "nosuch.toml"),
+    (["journey", "paddington_bristol", "--schedule", "nosuch.toml"], "nosuch.toml: cannot read the schedule file"),
+    (["journey", "paddington_bristol", "--controller", "passive", "--schedule", "x.toml"], "--schedule: the scheduled"),
+])
+def test_route_and_schedule_errors_are_one_line(capsys, args, needle):
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0] and "Traceback" not in err[0], err
+
+
+def test_switching_journey_without_a_floor_is_refused(tmp_path, capsys):
+    f = tmp_path / "nofloor.toml"
+    f.write_text(SHORT_ROUTE.replace("min_J = 0.0\n", ""))
+    assert main(["journey", str(f), "--controller", "switching"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "min_J is needed" in err[0], err

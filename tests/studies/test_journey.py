@@ -190,3 +190,45 @@ def test_bad_route_files_are_refused_naming_segment_and_key(tmp_path, body, need
     with pytest.raises(ValueError, match=None) as e:
         load_route(f)
     assert needle in str(e.value) and str(f) in str(e.value) and "\n" not in str(e.value)
+
+
+ROUTE_100KM = """
+import json, sys
+import railsusp_jax as rs
+from railsusp_jax.control import Guarded, LQR, Passive
+from railsusp_jax.studies._journey import simulate_journey
+from railsusp_jax.track import Route, Segment, StoreWindow
+s1, s2, s3 = (rs.bundled_track(n) for n in ("section1", "section2", "section3"))
+segs = []
+for i in range(10):  # 10 x 9.5 km of the bundled sections, a stop after every third group, then 6 km of section2
+    segs += [Segment(s1, 45.0), Segment(s2, 56.0), Segment(s3, 35.0, dwell_s=60.0 if i % 3 == 2 else 0.0)]
+segs.append(Segment(s2, 50.0))
+route = Route(tuple(segs), StoreWindow(initial_J=100.0, min_J=0.0, max_J=500.0, self_discharge_W=0.02), "100km")
+out = {}
+for c in (Passive(), LQR(), Guarded()):
+    r = simulate_journey(route, controller=c, eta=0.35, mu=0.1)
+    json.dumps(r, allow_nan=False)
+    out[c.name] = {"km": r["journey"]["length_m"] / 1e3, "yca": r["journey"]["ride"]["yca"],
+                   "energy": r["journey"].get("energy")}
+hwm = [l for l in open("/proc/self/status") if l.startswith("VmHWM")]
+out["peak_rss_GB"] = int(hwm[0].split()[1]) / 1e6
+print(json.dumps(out))
+"""
+
+
+@pytest.mark.slow
+def test_a_100_km_route_runs_in_under_2_GB():
+    """Passive, LQR and the guarded law over a 101 km route of the bundled sections in one process: its peak
+    resident memory (VmHWM) under 2 GB; the guard keeps the store in its window over the whole route."""
+    import json
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", ROUTE_100KM], capture_output=True, text=True, timeout=1500)
+    assert r.returncode == 0, r.stderr[-2000:]
+    d = json.loads(r.stdout.strip().splitlines()[-1])
+    assert d["peak_rss_GB"] < 2.0, d
+    for c in ("passive", "lqr", "guarded"):
+        assert d[c]["km"] > 100.0 and 5.0 < d[c]["yca"] < 200.0, d
+    e = d["guarded"]["energy"]
+    assert 0.0 <= e["storage_min_J"] and e["storage_max_J"] <= 500.0, e

@@ -42,3 +42,20 @@ def test_reproduce_quick(tmp_path, capsys):
     assert s["section6"]["guarded"]["section1"]["max_rise_J"] <= 5.0
     assert s["section6"]["guarded"]["section1"]["ride_between_B_and_C"]
     assert "max_rise_A_J" in s["section6"]
+
+
+@pytest.mark.slow
+def test_reproduce_journey_quick(tmp_path):
+    """The journey section (#28) in quick mode: the four designs checked in simulation, the guarded store inside its
+    window, the figure written."""
+    rc = main(["reproduce", "--quick", "--out", str(tmp_path), "--only", "journey"])
+    assert rc == 0
+    report = (tmp_path / "report.md").read_text()
+    for needle in ("K_o at every speed", "best single design", "speed-scheduled design", "synthetic", "guarded"):
+        assert needle in report
+    assert (tmp_path / "journey/journey_storage.png").stat().st_size > 0
+    assert (tmp_path / "journey/design/schedule.toml").stat().st_size > 0
+    s = json.loads((tmp_path / "summary.json").read_text())["journey"]
+    assert s["guarded_inside_window"]
+    d = json.loads((tmp_path / "journey/journey.json").read_text())["design"]["designs"]
+    assert all(d[k]["simulated"]["agrees"] for k in d) and d["scheduled"]["feasible"]
