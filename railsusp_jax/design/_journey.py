@@ -33,20 +33,15 @@ from ..metrics import absmax, ks_max, quasi_static_stroke, ride_indices, stabili
 from ..model import VehicleParams, active_plant
 from ..simulate import FOHSimulator, wheelset_inputs
 from ..simulate._engines import require_covers_vehicle
-from ..track import Route, Track, joined_line, route_runs
+from ..track import Route, joined_line, route_runs
 from ._actuators import AbstractActuator, ElectromechanicalActuator, IdealActuator, Store
 from ._baselines import OnLine
-from ._chance import DEFAULT_BETA, check_chance, tolerance_factor
-from ._problem import (ENERGY_QUANTILE_SCALE, ENERGY_SCALE_J, AbstractProblem, Limits, _design_arg, check_budget, check_losses,
+from ._problem import (ENERGY_SCALE_J, AbstractProblem, Limits, _design_arg, check_budget, check_losses,
                        curving_measures)
 from ._space import DesignSpace
 
 #: stability is checked at this many speeds spread over the envelope (besides the knots and segment speeds)
 STABILITY_GRID = 25
-#: the most journeys of a JourneyEnsembleProblem: measured on this machine (jax 0.10.2, XLA CPU), its compiled
-#: program over 16 journeys of three 400 m segments runs in 0.7 s, over 24 (vmapped, or 16 + 8 through
-#: lax.map) it never returns, the CPU idle (a deadlock not yet understood; #28's note)
-MAX_JOURNEYS = 16
 #: SLSQP's ftol for journey designs: the journey ride to ~1e-6 relative (measured on the bundled route: 39
 #: iterations from K_o instead of 73 at the default 1e-10, the optimum 5e-6 relative higher)
 JOURNEY_FTOL = 1e-6
@@ -131,13 +126,6 @@ class ScheduleSpace(eqx.Module):
     def interpolation(self, speed: float) -> np.ndarray:
         """Weights (knots,) of the knots' values at ``speed`` (m/s): linear between knots, the end value beyond."""
         return _hat(self.knots_m_s, float(speed))
-
-    def interpolation_traced(self, speed):
-        """:meth:`interpolation` for a traced speed (JAX)."""
-        k = jnp.asarray(self.knots_m_s)
-        if k.size == 1:
-            return jnp.ones(1)
-        return jnp.stack([jnp.interp(speed, k, e) for e in jnp.eye(k.size)])
 
     def at_speed(self, x, speed: float):
         """The base-space vector of the scheduled design at ``speed`` (m/s): log-weights interpolated."""
@@ -263,30 +251,26 @@ class JourneyProblem(AbstractProblem):
     def curving(self) -> bool:
         return any(s[3] > 0 for run in self.layout for s in run)
 
-    def segment_constraints(self) -> list[str]:
-        """The kinds of per-segment constraint, in the order of c."""
-        return ["secondary_stroke", "primary_deflection", *(["curving_stroke"] if self.curving else []),
-                *self.actuator.extra_constraints]
-
     def constraint_names(self) -> list[str]:
-        per = self.segment_constraints()
+        per = ["secondary_stroke", "primary_deflection", *(["curving_stroke"] if self.curving else []),
+               *self.actuator.extra_constraints]
         segs = [f"{i + 1}:{n}" for i, n in enumerate(self.segment_names)]
         return (["W_journey"] + [f"{c}[{s}]" for c in per for s in segs]
                 + [f"stability[{v:g} m/s]" for v in self.stability_speeds] + list(self.actuator.extra_global))
 
     def systems(self, x, speeds):
-        """(closed loops, settled strokes per m/s^2) of the scheduled design at each of ``speeds`` (m/s; traced or
-        not): one vmapped plant, Riccati solve and loop over the speeds."""
-        base = self.space.base
+        """(closed loops, settled strokes per m/s^2) of the scheduled design at each of ``speeds`` (m/s): one
+        vmapped plant, Riccati solve and loop over the speeds."""
+        base, H = self.space.base, jnp.asarray(np.stack([self.space.interpolation(v) for v in speeds]))
 
-        def one(v):
-            xs = self.space.at_weights(x, self.space.interpolation_traced(v))
+        def one(v, h):
+            xs = self.space.at_weights(x, h)
             p = self.p.replace(speed=v)
             sol = lqr_design(active_plant(p), base.rho_of(xs))
             system = self.actuator.loop(p, sol, base, xs)
             return system, quasi_static_stroke(system, sol.plant.F_load, 1.0)
 
-        return jax.vmap(one)(jnp.asarray(speeds, dtype=float))
+        return jax.vmap(one)(jnp.asarray(speeds, dtype=float), H)
 
     def _segment(self, system, unit, xs, w, dt, x_start, a_lat, first: bool):
         """One segment's measures from its inputs ``w`` (the boundary sample first unless ``first``)."""
@@ -306,36 +290,26 @@ class JourneyProblem(AbstractProblem):
         m["dt"] = jnp.asarray(dt)
         return m, sim.x_final
 
-    def route_measures(self, x, lines, speeds):
-        """Per-segment measures (SI; stacked in running order) of one journey on ``lines`` (one per run) at the
-        segments' ``speeds`` (m/s, traced or not)."""
-        speeds = jnp.asarray(speeds, dtype=float)
-        loops, units = self.systems(x, speeds)
-        per, sub, i = [], self.substeps, 0
-        for line, run in zip(lines, self.layout):
-            w_line = wheelset_inputs(line, self.p, sub)[0]  # spatial: the speed only sets dt
-            state = None
-            for j, (a, b, _, a_lat, _) in enumerate(run):
-                lo = a - 1 if j else 0
-                system = jax.tree_util.tree_map(lambda leaf: leaf[i], loops)
-                xs = self.space.at_weights(x, self.space.interpolation_traced(speeds[i]))
-                m, state = self._segment(system, units[i], xs, w_line[lo * sub: (b - 1) * sub + 1],
-                                         float(line.spacing) / sub / speeds[i], state, a_lat, j == 0)
-                per.append(m)
-                i += 1
-        return {k: jnp.stack([d[k] for d in per]) for k in per[0]}
-
-    def stability(self, x, speeds=None) -> dict:
-        """The closed loop's spectral abscissa at every speed of the grid (or of ``speeds``, m/s) and its least
-        damping ratio."""
-        a, damping = jax.vmap(stability_measures)(self.systems(x, self.stability_speeds if speeds is None else speeds)[0].A)
-        return {"abscissa": a, "min_damping": jnp.min(damping)}
-
     def measures(self, x):
         """Per-segment measures (SI; stacked in running order) and the stability measures on the speed grid."""
         x = jnp.asarray(x)
         speeds = [s[2] for run in self.layout for s in run]
-        return {**self.route_measures(x, self.lines, speeds), **self.stability(x)}
+        loops, units = self.systems(x, speeds + list(self.stability_speeds))  # one vmapped Riccati solve for all
+        per, sub, i = [], self.substeps, 0
+        for line, run in zip(self.lines, self.layout):
+            w_line = wheelset_inputs(line, self.p, sub)[0]  # spatial: the speed only sets dt
+            state = None
+            for j, (a, b, v, a_lat, _) in enumerate(run):
+                lo = a - 1 if j else 0
+                system = jax.tree_util.tree_map(lambda leaf: leaf[i], loops)
+                m, state = self._segment(system, units[i], self.space.at_speed(x, v), w_line[lo * sub: (b - 1) * sub + 1],
+                                         float(line.spacing) / sub / v, state, a_lat, j == 0)
+                per.append(m)
+                i += 1
+        out = {k: jnp.stack([d[k] for d in per]) for k in per[0]}
+        out["abscissa"], damping = jax.vmap(stability_measures)(loops.A[len(speeds):])
+        out["min_damping"] = jnp.min(damping)
+        return out
 
     def full_evaluation(self, x):
         """(vector, d vector / d x, measures, (objective, c)): forward mode over the design variables, the
@@ -452,137 +426,3 @@ def family_design(problem: JourneyProblem):
     E = np.zeros((sp.size, 1))
     E[rows, 0] = 1.0
     return OnLine(problem, line, offset, E)
-
-
-class JourneyEnsembleProblem(AbstractProblem):
-    """One design over many journeys of one layout (realisations of each segment's track class at scattered
-    speeds, #28 item 4): the mean journey ride subject to the journeys' energy, by the normal tolerance bound of
-    :mod:`railsusp_jax.design._chance` (``reliability`` Q: the share of journeys with W <= 0 is >= Q with
-    confidence 1 - ``beta`` where w = W / (E+ + |E-|) of a journey is normal over the class) or W <= budget on
-    every journey (``reliability`` None), and the strokes and limits of every segment of every journey.
-
-    Arguments:
-        template: the :class:`JourneyProblem` of one journey (its space, actuator, store, limits, layout).
-        routes: the journeys: :class:`~railsusp_jax.track.Route` s with the template's layout (the same runs,
-            segment sample counts and spacing); their speeds may differ.
-        reliability: Q in (0, 1) for the tolerance bound (at least 20 journeys), or None.
-        beta: 1 - the bound's confidence.
-    """
-
-    template: JourneyProblem
-    lines: tuple
-    speeds: np.ndarray
-    reliability: float | None = eqx.field(static=True)
-    beta: float = eqx.field(static=True)
-    #: stability is checked on this grid (m/s): the template's knots and every journey's speeds
-    stability_speeds: tuple = eqx.field(static=True)
-    _program: ClassVar[Program] = Program("journey_ensemble_full", lambda prob, x: prob.full_evaluation(x))
-    #: values and measures without the Jacobian (checking designs on fresh journeys)
-    _values: ClassVar[Program] = Program("journey_ensemble_values", lambda prob, x: prob.evaluation(x))
-    values_from_jacobian: ClassVar[bool] = True
-
-    space = property(lambda self: self.template.space)
-    actuator = property(lambda self: self.template.actuator)
-    store = property(lambda self: self.template.store)
-    budget = property(lambda self: self.template.budget)
-    limits = property(lambda self: self.template.limits)
-    p = property(lambda self: self.template.p)
-    full_evaluation = JourneyProblem.full_evaluation
-    compiled_jacobian = JourneyProblem.compiled_jacobian
-    compiled_evaluation = JourneyProblem.compiled_evaluation
-
-    def __init__(self, template: JourneyProblem, routes, *, reliability: float | None = 0.95, beta: float = DEFAULT_BETA):
-        routes = tuple(routes)
-        if not 1 <= len(routes) <= MAX_JOURNEYS:
-            raise ValueError(f"routes: 1..{MAX_JOURNEYS} journeys (more hang in XLA on CPU, see MAX_JOURNEYS), got "
-                             f"{len(routes)}")
-        per_route = [JourneyProblem(r, template.p, template.space, template.actuator, template.store,
-                                    budget=template.budget, limits=template.limits, smooth_width=template.smooth_width,
-                                    substeps=template.substeps) for r in routes]
-        shape = [[(a, b) for a, b, *_ in run] for run in template.layout]
-        for i, q in enumerate(per_route):
-            if [[(a, b) for a, b, *_ in run] for run in q.layout] != shape or any(
-                    abs(float(x.spacing) - float(y.spacing)) > 1e-12 for x, y in zip(q.lines, template.lines)):
-                raise ValueError(f"routes: journey {i + 1} has another layout than the template (runs, segment "
-                                 "samples, spacing must match)")
-        speeds = np.array([[s[2] for run in q.layout for s in run] for q in per_route])
-        knots = template.space.knots_m_s
-        grid = np.linspace(min(speeds.min(), min(knots)), max(speeds.max(), max(knots)), STABILITY_GRID)
-        self.stability_speeds = tuple(float(v) for v in np.unique(np.r_[grid, knots]))
-        self.template = template
-        self.lines = tuple(Track(jnp.stack([q.lines[k].distance for q in per_route]),
-                                 jnp.stack([q.lines[k].lateral for q in per_route]), template.lines[k].spacing,
-                                 template.lines[k].name) for k in range(len(template.lines)))
-        self.speeds, self.reliability, self.beta = speeds, reliability, float(beta)
-
-    def __check_init__(self):
-        if self.reliability is not None:
-            check_chance(self.journeys, self.reliability, self.beta, "normal")
-
-    def compiled_values(self, x):
-        """(measures, (objective, c)) of design x, without the Jacobian (one program)."""
-        return self._values(self, _design_arg(x))
-
-    @property
-    def journeys(self) -> int:
-        return int(self.speeds.shape[0])
-
-    @property
-    def track_names(self) -> list[str]:
-        return self.template.segment_names
-
-    @property
-    def tolerance_factor(self) -> float | None:
-        """k of mean(w) + k std(w) <= 0 (None without a reliability)."""
-        return None if self.reliability is None else tolerance_factor(self.journeys, self.reliability, self.beta)
-
-    def constraint_names(self) -> list[str]:
-        t = self.template
-        head = ([f"W_ratio_tolerance[{self.reliability:g}]"] if self.reliability is not None
-                else [f"W_journey[{i + 1}]" for i in range(self.journeys)])
-        segs = [f"{j + 1}:{n}" for j, n in enumerate(t.segment_names)]
-        return (head + [f"{c}[journey {i + 1}, {s}]" for c in t.segment_constraints() for i in range(self.journeys)
-                        for s in segs]
-                + [f"stability[{v:g} m/s]" for v in self.stability_speeds] + list(t.actuator.extra_global))
-
-    def measures(self, x):
-        """Per-journey, per-segment measures (journeys x segments) and the stability measures on the speed grid."""
-        x = jnp.asarray(x)
-        per = jax.vmap(lambda lines, v: self.template.route_measures(x, lines, v))(self.lines, jnp.asarray(self.speeds))
-        return {**per, **self.template.stability(x, self.stability_speeds)}
-
-    def journey_values(self, m) -> dict:
-        """Per journey (SI): ``yca`` (RMS over its running time), ``W`` (smoothed) and ``W_exact``, ``w`` =
-        W / (E+ + |E-|)."""
-        wt = m["own_samples"] * m["dt"]
-        ride = {k: jnp.sqrt(jnp.sum(wt * m[k] ** 2, axis=1) / jnp.sum(wt, axis=1)) for k in ("yc", "yc1", "yc2")}
-        W = jnp.sum(m["W"], axis=1)
-        return {"yca": (ride["yc"] + ride["yc1"] + ride["yc2"]) / 3.0, "W": W, "W_exact": jnp.sum(m["W_exact"], axis=1),
-                "w": W / jnp.sum(m["E_abs"], axis=1)}
-
-    def from_measures(self, m):
-        """(mean journey y_ca in mm/s^2, c <= 0 feasible)."""
-        j = self.journey_values(m)
-        obj = jnp.mean(j["yca"]) * 1e3
-        if self.reliability is None:
-            head = (j["W"] - self.budget) / ENERGY_SCALE_J
-        else:
-            head = ((jnp.mean(j["w"]) + self.tolerance_factor * jnp.std(j["w"], ddof=1)) * ENERGY_QUANTILE_SCALE)[None]
-        flat = {k: v.reshape(-1) if getattr(v, "ndim", 0) == 2 else v for k, v in m.items()}
-        c = self.template.from_measures({**flat, "W": jnp.zeros(1)})[1][1:]
-        return obj, jnp.concatenate([head, c])
-
-    def describe(self, x) -> dict:
-        return self.space.describe(x)
-
-    def report(self, x, evaluation=None) -> dict:
-        """JSON-ready: ``objective`` (mean journey y_ca, mm/s^2), ``constraints``, ``journeys`` (per journey y_ca
-        mm/s^2, W_J exact, w), ``self_powered`` (journeys with exact W <= 0), ``schedule``, the largest closed-loop
-        real part over the speed grid (1/s)."""
-        m, (obj, c) = self.compiled_evaluation(x) if evaluation is None else evaluation
-        j = {k: np.asarray(v) for k, v in self.journey_values({k: np.asarray(v) for k, v in m.items()}).items()}
-        return {"objective": float(obj), "constraints": dict(zip(self.constraint_names(), map(float, np.asarray(c)))),
-                "journeys": [{"yca_mm_s2": float(a) * 1e3, "W_J": float(b), "w": float(w)}
-                             for a, b, w in zip(j["yca"], j["W_exact"], j["w"])],
-                "self_powered": int(np.sum(j["W_exact"] <= 0.0)), "mean_yca_mm_s2": float(np.mean(j["yca"])) * 1e3,
-                "schedule": self.describe(x), "spectral_abscissa": float(np.max(np.asarray(m["abscissa"])))}

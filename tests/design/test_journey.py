@@ -148,27 +148,3 @@ def test_gradients_match_central_differences(electromechanical):
             fds = [(g(x0[k] + h) - g(x0[k] - h)) / (2 * h) for h in LOG_STEPS]
             err = min(abs(J[row, k] - fd) for fd in fds)
             assert err <= 1e-6 * max(abs(J[row, k]), scale) and np.isfinite(J[row, k]), (row, name, J[row, k], fds)
-
-
-def test_an_ensemble_of_journeys_is_each_journey(ideal, route):
-    """JourneyEnsembleProblem over two journeys of one layout (the second at other speeds) gives each journey's
-    ride and W as its own JourneyProblem does, and its tolerance-bound constraint from them."""
-    from railsusp_jax.design._journey import JourneyEnsembleProblem
-    from railsusp_jax.track import Route, Segment
-
-    other = Route(tuple(Segment(s.track, s.speed * f, s.dwell_s) for s, f in zip(route.segments, (1.08, 0.93, 1.0))),
-                  route.store)
-    ens = JourneyEnsembleProblem(ideal, (route, other), reliability=None)
-    x = _scheduled_x(ideal.space)
-    rep = ens.report(x, ens.compiled_values(x))
-    for r, j in zip((route, other), rep["journeys"]):
-        own = JourneyProblem(r, space=ideal.space, actuator=ideal.actuator, store=ideal.store, limits=ideal.limits)
-        o = own.report(x)
-        assert j["yca_mm_s2"] == pytest.approx(o["journey"]["ride"]["yca"], rel=1e-10)
-        assert j["W_J"] == pytest.approx(o["journey"]["W_J"], rel=1e-9, abs=1e-9)
-    assert rep["objective"] == pytest.approx(np.mean([j["yca_mm_s2"] for j in rep["journeys"]]), rel=1e-12)
-    assert rep["self_powered"] == sum(j["W_J"] <= 0 for j in rep["journeys"])
-    with pytest.raises(ValueError, match="needs at least 20"):
-        JourneyEnsembleProblem(ideal, (route, other), reliability=0.95)
-    with pytest.raises(ValueError, match=r"routes: 1\.\.16 journeys"):
-        JourneyEnsembleProblem(ideal, (route,) * 17, reliability=None)
