@@ -31,8 +31,8 @@ def run(out_dir, quick=False, progress=print):
             rows.append([LABELS[k], d["message"], "", "", "", ""])
             continue
         s = d["simulated"]
-        rows.append([LABELS[k], d["ride"]["yca"], d["W_J"], s["W_J"], f"{s['storage_min_J']:.1f}..{s['storage_max_J']:.1f}",
-                     "yes" if d["feasible"] else "no"])
+        rows.append([LABELS[k], f"{d['ride']['yca']:.3f}", f"{d['W_J']:+.3f}", f"{s['W_J']:+.3f}",
+                     f"{s['storage_min_J']:.1f}..{s['storage_max_J']:.1f}", "yes" if d["feasible"] else "no"])
     sched = res["designs"]["scheduled"]["schedule"]
     progress("the guarded law over the route (K_o, and the scheduled design's weights as its K_o)")
     guarded = {k: simulate_journey(route, p, controller=Guarded(), rho=rho, eta=ETA, mu=MU)
@@ -41,7 +41,7 @@ def run(out_dir, quick=False, progress=print):
             "guarded, K_o": guarded["K_o"],
             "LQR, speed-scheduled design": simulate_journey(route, p, rho=SpeedSchedule.from_dict(sched), eta=ETA, mu=MU)}
     _figure(out_dir / "journey_storage.png", runs, route)
-    grows = [[f"guarded, {k}", g["journey"]["ride"]["yca"], g["journey"]["energy"]["storage_min_J"],
+    grows = [[f"guarded, {k}", f"{g['journey']['ride']['yca']:.3f}", g["journey"]["energy"]["storage_min_J"],
               g["journey"]["energy"]["storage_max_J"], g["journey"]["energy"]["storage_final_J"],
               "no" if g["journey"]["energy"]["left_window"] else "yes"] for k, g in guarded.items()]
     left = [LABELS[k] for k, d in res["designs"].items() if d.get("schedule") is not None and d["simulated"]["left_window"]]
@@ -63,8 +63,8 @@ def run(out_dir, quick=False, progress=print):
              f"the store starts at {st.initial_J:g} J): the balance alone does not keep the store in its window."
              if left else f"no LQR design leaves the store's {st.min_J:g}..{st.max_J:g} J window (it starts at "
              f"{st.initial_J:g} J).")
-          + " The guarded law keeps the store inside whatever the gain; with K_o as its gain it also spends the "
-          "store's initial charge (its final store below), which the W <= 0 designs may not:\n\n"
+          + " The guarded law keeps the store inside whatever the gain (the store at the end, beside its start, "
+          "says what it spent or saved):\n\n"
           + md_table(["law", "journey y_ca (mm/s^2)", "store min (J)", "store max (J)", "store at the end (J)",
                       "inside the window"], grows)
           + "\n\n![store over the journey](journey/journey_storage.png)\n")
