@@ -124,8 +124,8 @@ class IdealActuator(AbstractActuator):
         U = jnp.stack([sim["U1"], sim["U2"]], 1)
         P = U * jnp.stack([sim["zdot1"], sim["zdot2"]], 1)
         r, m = limits.ks_rho, sim.mask
-        return {"W": fl.W, "W_norm": fl.W / (fl.E_plus - fl.E_minus), "E_abs": fl.E_plus - fl.E_minus,
-                "W_exact": energy(sim, self.eta, store.mu).W, "peak_force_ks": ks_max(U, limits.peak_force_N, r, m), "peak_power": absmax(P, m),
+        return {"W": fl.W, "W_norm": fl.W / (fl.E_plus - fl.E_minus), "W_exact": energy(sim, self.eta, store.mu).W,
+                "peak_force_ks": ks_max(U, limits.peak_force_N, r, m), "peak_power": absmax(P, m),
                 "peak_power_ks": ks_max(P, limits.peak_power_W, r, m)}
 
     def constraints(self, m, L, peak):
@@ -183,8 +183,7 @@ class ElectromechanicalActuator(AbstractActuator):
     def track_measures(self, sim, space, x, store, width, limits):
         act = space.actuator_of(x)
         fl = electrical_energy(sim, store.mu, width)
-        out = {"W": fl.W, "W_norm": fl.W / (fl.E_plus - fl.E_minus), "E_abs": fl.E_plus - fl.E_minus,
-               "W_exact": electrical_energy(sim, store.mu).W}
+        out = {"W": fl.W, "W_norm": fl.W / (fl.E_plus - fl.E_minus), "W_exact": electrical_energy(sim, store.mu).W}
         duty = actuator_duty(sim, act)
         out["peak_motor_speed_rpm"] = duty.peak_motor_speed * RPM
         out["peak_torque"], out["rms_torque"] = duty.peak_torque, duty.rms_torque
