@@ -262,7 +262,8 @@ def case_json(r: CaseResult) -> dict:
                             "max_rise_above_E_th_J": float(np.max(r.storage[1]) - s.E_th)}
         out.update({"controller": r.controller.name, "scenario": "A'" if r.controller.guarded else "A", "actuator_model": r.actuator, "engine": "diffrax",
                     "substeps": r.substeps, "speed_m_s": r.speed,
-                    "settings": {k: float(getattr(s, k)) for k in SwitchingSettings.__dataclass_fields__},
+                    "settings": {k: None if getattr(s, k) is None else float(getattr(s, k))
+                                 for k in SwitchingSettings.__dataclass_fields__},
                     "rho_o": list(r.weights.to_dict().values()), "rho_p": list(r.weights_frugal.to_dict().values())})
         return out
     rho = r.weights.to_dict()

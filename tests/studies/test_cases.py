@@ -84,6 +84,17 @@ def test_typed_case_result(params, short_track):
             run_case(short_track, params, controller=bad)
 
 
+@pytest.mark.parametrize("E_full", [None, 400.0])
+def test_switching_json_is_strict_json(params, short_track, E_full):
+    """The switching case's JSON (the `simulate --controller switching --json` payload) is strict JSON with every
+    SwitchingSettings field, an unset full-store level (E_full None, the default) as null: the CI failure of 4095d20."""
+    s = rs.control.SwitchingSettings(E_full=E_full)
+    d = case_json(run_case(short_track, params, controller=Switching(), act=ACT, mu=0.15, switching=s))
+    d = json.loads(json.dumps(d, allow_nan=False))
+    assert set(d["settings"]) == set(rs.control.SwitchingSettings.__dataclass_fields__)
+    assert d["settings"]["E_full"] == E_full and d["settings"]["E_th"] == pytest.approx(float(s.E_th))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["section1", "section2", "section3", "stress"])
 def test_guarded_law_holds_the_store_on_every_track(params, name, capsys):
