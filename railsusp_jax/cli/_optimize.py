@@ -12,7 +12,9 @@ from ..design import (SLSQP, AugmentedLagrangian, CoDesignProblem, DesignSpace, 
                       SpectralProblem, Store, TrustConstr)
 from ..design._journey import JOURNEY_FTOL
 from ..model import ActuatorParams, dump_config
-from ..studies import run_codesign, run_design_map, run_ensemble, run_journey_design, run_spectral_design
+from ..studies import (run_codesign, run_design_map, run_ensemble, run_journey_design, run_robust_journeys,
+                       run_spectral_design)
+from ..studies._robust_journey import curve_table
 from ..studies._ensemble import TrackClass
 from ..track import BUNDLED, PSD_NAMES, load_route, resolve_track
 from .._fileio import atomic_write_text
@@ -57,7 +59,8 @@ def add_parser(sub):
                         "the same track reproduces its ride and exact W (not with --design-map)")
     r = o.add_argument_group("journey (a route at its own speeds: the LQR weights scheduled in speed)")
     r.add_argument("--route", default=None, metavar="ROUTE.toml|NAME",
-                   help="design for a route (a route file or a bundled route: paddington_bristol, stress_route): "
+                   help="design for a route (a route file or a bundled route: paddington_bristol, stress_route, "
+                        "branch_line): "
                         "K_o at every speed, K_o's family, the best single design and the scheduled design, each "
                         "checked by simulating the journey; the journey's net W <= --budget (ideal actuator)")
     r.add_argument("--schedule", default=None, metavar="V1,V2,...",
@@ -65,6 +68,20 @@ def add_parser(sub):
                         "the route's lowest, middle and highest speed)")
     r.add_argument("--worst-segment", action="store_true",
                    help="minimise the worst segment's y_ca instead of the journey's (RMS over the running time)")
+    r.add_argument("--robust", default=None, metavar="Q1,Q2,...",
+                   help="robust journeys: for each share Q (0.5..0.999) the schedule self-powered on a share Q of the "
+                        "route's journeys with confidence 0.95 (normal tolerance bound over --journeys training "
+                        "journeys: each segment's track a synthetic realisation of its class, every speed x a "
+                        "--speed-scatter level), checked on --fresh journeys beside K_o's family and the best "
+                        "single design at the same bound (e.g. 0.9,0.95,0.99; knots: --schedule, default the "
+                        "lowest and highest speed)")
+    r.add_argument("--journeys", type=int, default=None, metavar="N",
+                   help="training journeys of --robust (>= 20; default 24)")
+    r.add_argument("--fresh", type=int, default=None, metavar="N", help="fresh journeys of --robust (default 64)")
+    r.add_argument("--speed-scatter", type=float, default=None, metavar="S",
+                   help="--robust: journeys run at 1 +- S of the route's speeds (0..0.49; default 0.1) ...")
+    r.add_argument("--speed-levels", type=int, default=None, metavar="L",
+                   help="... in L levels evenly spread (default 3: -S, 0, +S; one compiled program per level)")
     m = o.add_argument_group("design map (best design over an (eta, mu) grid, by continuation on one variable)")
     m.add_argument("--design-map", nargs="+", metavar="AXIS=LO:HI:N", default=None,
                    help="e.g. eta=0.05:0.5:50 mu=0:0.5:50 (ideal actuator: the map is y*(r), r = (1-mu)(1-eta)/(1+eta)); "
@@ -502,6 +519,8 @@ def _route(args, p) -> int:
         if given:
             raise ValueError(f"--route and {opt}: one at a time")
     route = load_route(args.route)
+    if args.robust is not None:
+        return _robust(args, p, route)
     knots = parse_knots(args.schedule, route)
     base = DesignSpace.from_spec(args.vary, None, args.bounds, rho=weights(args))
     problem = JourneyProblem(route, p, ScheduleSpace(base, knots), IdealActuator(eta=args.eta), Store(mu=args.mu),
@@ -516,6 +535,63 @@ def _route(args, p) -> int:
         problem, route, solver=SLSQP(maxiter=args.maxiter, tol=JOURNEY_FTOL, strict=False), out=args.out, force=args.force,
         progress=progress, callbacks=[iteration], annotate=annotate), journey_design_text,
         echo_of(args, p, [s.track for s in route.segments], route=str(args.route), knots_m_s=list(knots)))
+
+
+#: --robust's options and their defaults
+ROBUST_DEFAULTS = {"journeys": 24, "fresh": 64, "speed_scatter": 0.1, "speed_levels": 3}
+
+
+def parse_shares(spec: str) -> tuple:
+    """--robust Q1,Q2,...: increasing shares in 0.5..0.999."""
+    try:
+        qs = tuple(float(x) for x in spec.split(",") if x.strip())
+    except ValueError:
+        raise ValueError(f"--robust: comma-separated shares, e.g. 0.9,0.95,0.99, got {spec!r}") from None
+    if not qs or any(not (0.5 <= q <= 0.999) for q in qs) or any(b <= a for a, b in zip(qs, qs[1:])):
+        raise ValueError(f"--robust: increasing shares in 0.5..0.999, got {spec!r}")
+    return qs
+
+
+def _robust(args, p, route) -> int:
+    qs = parse_shares(args.robust)
+    given = {k: getattr(args, k) for k in ROBUST_DEFAULTS}
+    args.journeys, args.fresh, args.speed_scatter, args.speed_levels = (
+        ROBUST_DEFAULTS[k] if v is None else v for k, v in given.items())
+    if args.journeys < 20:
+        raise ValueError(f"--journeys: at least 20 training journeys (the normal tolerance bound), got {args.journeys}")
+    if args.fresh < 1:
+        raise ValueError(f"--fresh: at least 1 fresh journey, got {args.fresh}")
+    if not (0.0 <= args.speed_scatter < 0.5):
+        raise ValueError(f"--speed-scatter: 0 <= S < 0.5 (a share of the route's speeds), got {args.speed_scatter:g}")
+    if not (1 <= args.speed_levels <= 9):
+        raise ValueError(f"--speed-levels: 1..9 (each level compiles its own program), got {args.speed_levels}")
+    if args.worst_segment:
+        raise ValueError("--robust and --worst-segment: one at a time (the robust objective is the mean journey y_ca)")
+    speeds = sorted({s.speed for s in route.segments})
+    knots = parse_knots(args.schedule, route) if args.schedule is not None else tuple(sorted({speeds[0], speeds[-1]}))
+    base = DesignSpace.from_spec(args.vary, None, args.bounds, rho=weights(args))
+    return _study(args, "robust journey design", lambda progress, annotate: run_robust_journeys(
+        route, p, knots_m_s=knots, qs=qs, training=args.journeys, fresh=args.fresh, scatter=args.speed_scatter,
+        levels=args.speed_levels, actuator=IdealActuator(eta=args.eta), store=Store(mu=args.mu),
+        limits=limits_of(args), space=base, solver=SLSQP(maxiter=args.maxiter, tol=JOURNEY_FTOL, strict=False),
+        progress=progress, out=args.out, force=args.force, annotate=annotate), robust_text,
+        echo_of(args, p, [s.track for s in route.segments], route=str(args.route), knots_m_s=list(knots)))
+
+
+def robust_text(res: dict) -> str:
+    """The reliability-versus-ride curve as a table, with the scheduled design's gains."""
+    j = res["journeys"]
+    head = (f"robust journeys: {res['route']}, {j['training']} training and {j['fresh']} fresh journeys (synthetic "
+            f"realisations of each segment's class; speeds x {', '.join(f'{f:g}' for f in j['speed_factors'])}), "
+            f"confidence {1 - res['beta']:g}")
+    gains = [f"Q {r['Q']:g}: scheduled vs family {_pct(r['ride_vs_family_pct'])}, vs single "
+             f"{_pct(r['ride_vs_single_pct'])}, vs the family member tuned on the fresh journeys "
+             f"{_pct(r['ride_vs_family_at_fresh_count_pct'])} (mean fresh y_ca; + is better)" for r in res["curve"]]
+    return "\n".join([head, curve_table(res), *gains]) + "\n"
+
+
+def _pct(v) -> str:
+    return "-" if v is None else f"{v:+.2f} %"
 
 
 def journey_design_text(res: dict) -> str:
@@ -589,9 +665,14 @@ def write_config(args, p, act: ActuatorParams, rho, res: dict) -> None:
 def run(args) -> int:
     _check_write_config(args)
     p = vehicle(args)
+    if args.robust is None:
+        for k in ROBUST_DEFAULTS:
+            if getattr(args, k) is not None:
+                raise ValueError(f"--{k.replace('_', '-')}: with --route ROUTE --robust Q1,Q2,... only")
     if args.route is not None:
         return _route(args, p)
-    for opt, given in (("--schedule", args.schedule is not None), ("--worst-segment", args.worst_segment)):
+    for opt, given in (("--schedule", args.schedule is not None), ("--worst-segment", args.worst_segment),
+                       ("--robust", args.robust is not None)):
         if given:
             raise ValueError(f"{opt}: with --route only (a journey's speed schedule)")
     if args.domain == "spectral":

@@ -17,6 +17,7 @@ from ._actuators import AbstractActuator, ElectromechanicalActuator, Eq17Actuato
 from ._continuation import Continuation, DesignMap, MapNode, endpoint_vectors, work_ratio_bound
 from ._guarded import GuardedProblem
 from ._journey import JourneyProblem, ScheduleSpace
+from ._robust_journey import RobustJourneyProblem
 from ._optimize import Pareto, ParetoFront, ParetoPoint, optimize
 from ._problem import (ENERGY_SCALE_J, AbstractProblem, CoDesignProblem, Limits, energy_quantile,
                        parse_objective)
@@ -26,7 +27,7 @@ from ._space import ALIASES, DEFAULT_BOUNDS, KNOWN, LEGACY_KEYS, UNITS, DesignSp
 from ._spectral import SpectralProblem
 
 __all__ = [
-    "AbstractProblem", "CoDesignProblem", "SpectralProblem", "GuardedProblem", "JourneyProblem", "ScheduleSpace", "DesignSpace", "Limits",
+    "AbstractProblem", "CoDesignProblem", "SpectralProblem", "GuardedProblem", "JourneyProblem", "RobustJourneyProblem", "ScheduleSpace", "DesignSpace", "Limits",
     "AbstractActuator", "IdealActuator", "Eq17Actuator", "ElectromechanicalActuator", "Store",
     "AbstractSolver", "SLSQP", "TrustConstr", "AugmentedLagrangian", "Continuation", "Pareto",
     "optimize", "DesignSolution", "DesignMap", "ParetoFront", "RESULTS", "OptimizationError",

@@ -290,13 +290,26 @@ class JourneyProblem(AbstractProblem):
         m["dt"] = jnp.asarray(dt)
         return m, sim.x_final
 
+    @property
+    def segment_speeds(self) -> list[float]:
+        """Each segment's speed (m/s), in running order."""
+        return [s[2] for run in self.layout for s in run]
+
     def measures(self, x):
         """Per-segment measures (SI; stacked in running order) and the stability measures on the speed grid."""
         x = jnp.asarray(x)
-        speeds = [s[2] for run in self.layout for s in run]
+        speeds = self.segment_speeds
         loops, units = self.systems(x, speeds + list(self.stability_speeds))  # one vmapped Riccati solve for all
+        out = self.segment_measures(x, loops, units, self.lines)
+        out["abscissa"], damping = jax.vmap(stability_measures)(loops.A[len(speeds):])
+        out["min_damping"] = jnp.min(damping)
+        return out
+
+    def segment_measures(self, x, loops, units, lines) -> dict:
+        """The segments' measures (stacked in running order) on the route's ``lines`` (one joined line per run)
+        with the closed ``loops`` and settled strokes ``units`` at the segment speeds (first in :meth:`systems`)."""
         per, sub, i = [], self.substeps, 0
-        for line, run in zip(self.lines, self.layout):
+        for line, run in zip(lines, self.layout):
             w_line = wheelset_inputs(line, self.p, sub)[0]  # spatial: the speed only sets dt
             state = None
             for j, (a, b, v, a_lat, _) in enumerate(run):
@@ -306,10 +319,7 @@ class JourneyProblem(AbstractProblem):
                                          float(line.spacing) / sub / v, state, a_lat, j == 0)
                 per.append(m)
                 i += 1
-        out = {k: jnp.stack([d[k] for d in per]) for k in per[0]}
-        out["abscissa"], damping = jax.vmap(stability_measures)(loops.A[len(speeds):])
-        out["min_damping"] = jnp.min(damping)
-        return out
+        return {k: jnp.stack([d[k] for d in per]) for k in per[0]}
 
     def full_evaluation(self, x):
         """(vector, d vector / d x, measures, (objective, c)): forward mode over the design variables, the
@@ -371,8 +381,7 @@ class JourneyProblem(AbstractProblem):
         m = {k: np.asarray(v) for k, v in m.items()}
         ride = {k: float(v) * 1e3 for k, v in self.journey_ride(m).items()}
         segs = []
-        speeds = [s[2] for run in self.layout for s in run]
-        for j, (name, v) in enumerate(zip(self.segment_names, speeds)):
+        for j, (name, v) in enumerate(zip(self.segment_names, self.segment_speeds)):
             d = {"track": name, "speed_m_s": v, "ride": {k: float(m[k][j]) * 1e3 for k in ("yc", "yc1", "yc2", "yca",
                                                                                           "psic", "thetac")},
                  "W_J": float(m["W_exact"][j]), "secondary_stroke_mm": float(m["secondary_max"][j]) * 1e3,

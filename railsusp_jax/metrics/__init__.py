@@ -23,5 +23,4 @@ from ._storage import storage_report, switch_times
 __all__ = [
     "RideIndices", "ride", "Deflections", "deflections", "EnergyFlows", "energy",
     "electrical_energy", "eq17_energy", "ActuatorDuty", "actuator_duty", "comfort_indices", "spectral_ride", "expected_energy_rate", "critical_speed",
-    "storage_report",
 ]

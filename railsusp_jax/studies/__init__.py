@@ -21,7 +21,8 @@ _CODESIGN = {"run_codesign": ("_codesign", "run"), "run_design_map": ("_design_m
              "robustness_table": ("_ensemble", "robustness_table"),
              "run_spectral_design": ("_ensemble", "run_spectral_design"),
              "simulate_journey": ("_journey", "simulate_journey"),
-             "run_journey_design": ("_journey", "run_journey_design")}
+             "run_journey_design": ("_journey", "run_journey_design"),
+             "run_robust_journeys": ("_robust_journey", "run_robust_journeys")}
 
 
 def __getattr__(name):
@@ -32,8 +33,8 @@ def __getattr__(name):
 
 
 __all__ = [
-    "run_case", "CaseResult", "passive_study", "lqr_study", "em_study", "summarise",
+    "run_case", "CaseResult", "passive_study", "lqr_study", "em_study",
     "run_sweep", "sensitivity", "calibrate_stand_in", "stress_track",
     "run_codesign", "run_design_map", "TrackClass", "run_ensemble", "run_spectral_design",
-    "simulate_journey", "run_journey_design",
+    "simulate_journey", "run_journey_design", "run_robust_journeys",
 ]

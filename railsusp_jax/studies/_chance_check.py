@@ -38,6 +38,17 @@ def _kth_smallest_W(problem, x, k: int, tol_J: float) -> tuple:
     return float(W[k - 1] - tol_J), float(np.mean(np.asarray(m["yca"])) * 1e3), W, np.asarray(c)
 
 
+def spending_bracket(f, d0: float, lo_b: float, hi_b: float) -> tuple | None:
+    """(lo, hi) in ln rho4 with f(lo) > 0 >= f(hi) (f: a count-th smallest W; a larger rho4 spends less), grown
+    from d0 +- 0.5 by steps of 1 within the bounds [lo_b, hi_b]; None where the bounds do not bracket a root."""
+    lo, hi = max(lo_b, d0 - 0.5), min(hi_b, d0 + 0.5)
+    while f(lo) <= 0 and lo > lo_b:
+        lo = max(lo_b, lo - 1.0)
+    while f(hi) > 0 and hi < hi_b:
+        hi = min(hi_b, hi + 1.0)
+    return None if f(lo) <= 0 or f(hi) > 0 else (lo, hi)
+
+
 def family_member_at_count(problem, count: int, tol_J: float) -> dict | None:
     """K_o's family member (rho4 alone varied from K_o) self-powered on exactly ``count`` of the
     problem's tracks at the least rho4 that reaches it: the root in ln rho4 of the count-th smallest
@@ -64,14 +75,10 @@ def family_member_at_count(problem, count: int, tol_J: float) -> dict | None:
             seen[d] = _kth_smallest_W(problem, at(d), count, tol_J)[0]
         return seen[d]
 
-    lo, hi = max(lo_b, x0[i] - 0.5), min(hi_b, x0[i] + 0.5)
-    while f(lo) <= 0 and lo > lo_b:
-        lo = max(lo_b, lo - 1.0)
-    while f(hi) > 0 and hi < hi_b:
-        hi = min(hi_b, hi + 1.0)
-    if f(lo) <= 0 or f(hi) > 0:
+    bracket = spending_bracket(f, x0[i], lo_b, hi_b)
+    if bracket is None:
         return None
-    d = scipy.optimize.brentq(f, lo, hi, xtol=1e-10, rtol=1e-12)
+    d = scipy.optimize.brentq(f, *bracket, xtol=1e-10, rtol=1e-12)
     _, ride, W, c = _kth_smallest_W(problem, at(d), count, tol_J)
     for _ in range(20):  # brentq's end may sit a hair on the spending side
         if int(np.sum(W <= tol_J)) >= count:

@@ -25,7 +25,7 @@ from ._report import atomic_write_text, save_json
 EXPERIMENTS_PACKAGE = "railsusp_jax._data.experiments"
 #: run order (dependency order of the paper's sections)
 REGISTRY = ["tracks", "table1", "table2", "fig3", "fig4", "fig6", "fig7", "section6", "comfort_spectral", "optimised",
-            "journey", "predictions"]
+            "journey", "robust_journeys", "predictions"]
 
 
 def load_experiment(name: str):

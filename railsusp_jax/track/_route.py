@@ -67,7 +67,7 @@ def _number(where: str, key: str, v, lo=-math.inf, hi=math.inf) -> float:
 
 
 #: the bundled example routes (``tracks/NAME.toml``, shipped with the bundled tracks)
-BUNDLED_ROUTES = ("paddington_bristol", "stress_route")
+BUNDLED_ROUTES = ("paddington_bristol", "stress_route", "branch_line")
 
 
 def load_route(path) -> Route:
