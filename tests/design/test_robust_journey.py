@@ -110,16 +110,17 @@ def test_pooled_gradient_matches_central_differences(sets):
     prob = RobustJourneyProblem([s for _, s in sets], 0.95)
     x0 = _x()
     _, J = prob.compiled_jacobian(x0)
-    for row in (0, 1):  # 0: mean journey y_ca (mm/s^2), 1: the bound (scaled by 100)
-        scale = np.max(np.abs(J[row]))
-        for k, name in enumerate(SPACE.names):
-            def g(xk, k=k, row=row):
-                x = x0.copy()
-                x[k] = xk
-                return float(prob.compiled_vector(x)[row])
 
-            fds = [(g(x0[k] + h) - g(x0[k] - h)) / (2 * h) for h in LOG_STEPS]
-            err = min(abs(J[row, k] - fd) for fd in fds)
+    def g(k, h):  # rows 0 and 1 of the vector at x0 + h e_k
+        x = x0.copy()
+        x[k] += h
+        return np.asarray(prob.compiled_vector(x))[:2]
+
+    for k, name in enumerate(SPACE.names):
+        fds = [(g(k, h) - g(k, -h)) / (2 * h) for h in LOG_STEPS]
+        for row in (0, 1):  # 0: mean journey y_ca (mm/s^2), 1: the bound (scaled by 100)
+            scale = np.max(np.abs(J[row]))
+            err = min(abs(J[row, k] - fd[row]) for fd in fds)
             assert err <= 1e-6 * max(abs(J[row, k]), scale) and np.isfinite(J[row, k]), (row, name, J[row, k], fds)
 
 

@@ -59,3 +59,21 @@ def test_reproduce_journey_quick(tmp_path):
     assert s["guarded_inside_window"]
     d = json.loads((tmp_path / "journey/journey.json").read_text())["design"]["designs"]
     assert all(d[k]["simulated"]["agrees"] for k in d) and d["scheduled"]["feasible"]
+
+
+@pytest.mark.slow
+def test_reproduce_robust_journeys_quick(tmp_path):
+    """The robust-journeys section (#28 item 4) in quick mode (20 training, 16 fresh journeys, Q 0.9): its table
+    names the synthetic journeys and the three designs at the bound, the figure is written, every design's fresh
+    count is in the JSON."""
+    rc = main(["reproduce", "--quick", "--out", str(tmp_path), "--only", "robust_journeys"])
+    assert rc == 0
+    report = (tmp_path / "report.md").read_text()
+    for needle in ("synthetic", "K_o's family (rho4) at the bound", "speed-scheduled design at the bound",
+                   "tuned on the fresh journeys"):
+        assert needle in report
+    assert (tmp_path / "robust_journeys/robust_journeys.png").stat().st_size > 0
+    d = json.loads((tmp_path / "robust_journeys/robust_journeys.json").read_text())
+    assert [r["Q"] for r in d["curve"]] == [0.9] and d["journeys"]["fresh"] == 16
+    for v in d["curve"][0]["designs"].values():
+        assert 0 <= v["fresh"]["self_powered"] <= 16 and v["training"]["journeys"] == 20
