@@ -59,10 +59,7 @@ class JourneySet(eqx.Module):
         routes = list(routes)
         if not routes:
             raise ValueError("routes: a journey set needs at least one journey")
-        per = []
-        for j, r in enumerate(routes):
-            other = eqx.tree_at(lambda q: q.lines, problem, _lines_of(problem, r, j))
-            per.append(other.lines)
+        per = [_lines_of(problem, r, j) for j, r in enumerate(routes)]
         self.problem, self.journeys = problem, len(routes)
         self.lines = tuple(jax.tree_util.tree_map(lambda *a: np.stack(a), *[ls[i] for ls in per])
                            for i in range(len(problem.lines)))
@@ -175,7 +172,7 @@ class RobustJourneyProblem(AbstractProblem):
             raise ValueError("sets: one or more JourneySet (the training journeys, one set per speed level)")
         first = self.sets[0].problem
         for s in self.sets[1:]:
-            if s.problem.space != first.space or s.problem.actuator != first.actuator or s.problem.store != first.store:
+            if not all(eqx.tree_equal(getattr(s.problem, k), getattr(first, k)) for k in ("space", "actuator", "store")):
                 raise ValueError("sets: every journey set needs one ScheduleSpace, actuator and store")
         if not (0.5 <= self.q < 1.0):
             raise ValueError(f"q: the share of self-powered journeys, 0.5 <= q < 1, got {self.q:g}")

@@ -134,3 +134,15 @@ def test_bad_sets_are_refused(sets):
         JourneySet(_problem(routes[0]), [routes[0], _journey(7, 1.1)])
     with pytest.raises(ValueError, match="labels: one per journey"):
         RobustJourneyProblem([s, s2], 0.9, labels=("a",))
+
+
+def test_sets_of_equal_structure_pool_and_others_are_refused(sets):
+    """Sets built with equal (not identical) spaces pool; another actuator is refused."""
+    (routes, s), _ = sets
+    twin = JourneySet(JourneyProblem(routes[0], space=ScheduleSpace("rho", (35.0, 50.0)), actuator=IdealActuator(eta=0.35),
+                                     store=Store(mu=0.1), limits=Limits(lateral_acceleration_m_s2=0.0)), routes)
+    assert RobustJourneyProblem([s, twin], 0.9).journeys == 2 * PER_LEVEL
+    other = JourneySet(JourneyProblem(routes[0], space=SPACE, actuator=IdealActuator(eta=0.2), store=Store(mu=0.1),
+                                      limits=Limits(lateral_acceleration_m_s2=0.0)), routes)
+    with pytest.raises(ValueError, match="one ScheduleSpace, actuator and store"):
+        RobustJourneyProblem([s, other], 0.9)
