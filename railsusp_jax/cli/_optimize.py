@@ -526,15 +526,20 @@ def _route(args, p) -> int:
     problem = JourneyProblem(route, p, ScheduleSpace(base, knots), IdealActuator(eta=args.eta), Store(mu=args.mu),
                              budget=args.budget, worst_segment=args.worst_segment, limits=limits_of(args))
 
+    return _study(args, "journey design", lambda progress, annotate: run_journey_design(
+        problem, route, solver=SLSQP(maxiter=args.maxiter, tol=JOURNEY_FTOL, strict=False), out=args.out, force=args.force,
+        progress=progress, callbacks=[_iteration_line(args)], annotate=annotate), journey_design_text,
+        echo_of(args, p, [s.track for s in route.segments], route=str(args.route), knots_m_s=list(knots)))
+
+
+def _iteration_line(args):
+    """The solver callback printing one line per iteration on stderr (unless --quiet)."""
     def iteration(e):
         if not args.quiet:
             print(f"  iter {e['iteration']:3d}: objective {e['objective']:.6f}, max violation "
                   f"{e['max_violation']:.2e} ({e['seconds']:.1f} s)", file=sys.stderr, flush=True)
 
-    return _study(args, "journey design", lambda progress, annotate: run_journey_design(
-        problem, route, solver=SLSQP(maxiter=args.maxiter, tol=JOURNEY_FTOL, strict=False), out=args.out, force=args.force,
-        progress=progress, callbacks=[iteration], annotate=annotate), journey_design_text,
-        echo_of(args, p, [s.track for s in route.segments], route=str(args.route), knots_m_s=list(knots)))
+    return iteration
 
 
 #: --robust's options and their defaults
@@ -574,7 +579,8 @@ def _robust(args, p, route) -> int:
         route, p, knots_m_s=knots, qs=qs, training=args.journeys, fresh=args.fresh, scatter=args.speed_scatter,
         levels=args.speed_levels, actuator=IdealActuator(eta=args.eta), store=Store(mu=args.mu),
         limits=limits_of(args), space=base, solver=SLSQP(maxiter=args.maxiter, tol=JOURNEY_FTOL, strict=False),
-        progress=progress, out=args.out, force=args.force, annotate=annotate), robust_text,
+        progress=progress, callbacks=[_iteration_line(args)], out=args.out, force=args.force, annotate=annotate),
+        robust_text,
         echo_of(args, p, [s.track for s in route.segments], route=str(args.route), knots_m_s=list(knots)))
 
 

@@ -134,8 +134,8 @@ class FamilyOnFresh:
 def run_robust_journeys(route: Route, p: VehicleParams | None = None, *, knots_m_s=None, qs=ROBUST_QS,
                         training: int = 24, fresh: int = 64, scatter: float = 0.1, levels: int = 3,
                         beta: float = 0.05, actuator=None, store=None, limits=None, space="rho",
-                        solver: AbstractSolver | None = None, progress=None, out=None, force: bool = False,
-                        annotate=None) -> dict:
+                        solver: AbstractSolver | None = None, progress=None, callbacks=(), out=None,
+                        force: bool = False, annotate=None) -> dict:
     """The reliability-versus-ride curve of ``route`` (module docstring): per target share Q the robust
     schedule (trained on ``training`` journeys) checked on ``fresh`` journeys, with K_o and K_o's family member
     at the same fresh count.
@@ -146,7 +146,8 @@ def run_robust_journeys(route: Route, p: VehicleParams | None = None, *, knots_m
         qs: target shares. training, fresh: journeys (training >= 20: the tolerance bound's minimum).
         scatter, levels: the speed factors (:func:`speed_factors`). beta: 1 - confidence.
         actuator, store, limits, space: as :class:`~railsusp_jax.design.JourneyProblem` (default ideal eta 0.35).
-        solver: default ``SLSQP(tol=JOURNEY_FTOL, strict=False)``. progress: a callable given one line per stage.
+        solver: default ``SLSQP(tol=JOURNEY_FTOL, strict=False)``. progress: a callable given one line per stage;
+        callbacks: the solver's per-iteration callables.
         out: folder for robust_journeys.json (``force``: replace an earlier one once this run finishes);
         annotate: completes the result before it is written.
 
@@ -167,6 +168,8 @@ def run_robust_journeys(route: Route, p: VehicleParams | None = None, *, knots_m
     knots = tuple(knots_m_s) if knots_m_s is not None else (speeds[0], speeds[-1]) if len(speeds) > 1 else (speeds[0],)
     sp = ScheduleSpace(space, knots)
     act = actuator or IdealActuator()
+    say(f"{training} training and {fresh} fresh journeys of {route.name} at speed levels "
+        f"{', '.join(f'{f:g}' for f in speed_factors(scatter, levels))}: one program per level to compile")
     classes = segment_classes(route)
     kw = {"p": p, "space": sp, "actuator": act, "store": store, "limits": limits}
     tr = journey_realisations(route, range(training), scatter=scatter, levels=levels, training=True, classes=classes)
@@ -180,7 +183,8 @@ def run_robust_journeys(route: Route, p: VehicleParams | None = None, *, knots_m
     say(f"K_o at every speed on {fresh} fresh journeys: self-powered on {ko['self_powered']}, mean y_ca "
         f"{ko['mean_yca_mm_s2']:.3f} mm/s^2 ({time.time() - t0:.0f} s incl. compilation)")
     family = FamilyOnFresh(check, sp)
-    curve = _curve(train, check, qs, beta, solver, family, lambda row: say(_curve_line(row, fresh, time.time() - t0)))
+    curve = _curve(train, check, qs, beta, solver, family, lambda row: say(_curve_line(row, fresh, time.time() - t0)),
+                   say, callbacks)
     res = {"route": route.name, "knots_m_s": list(knots), "eta": float(getattr(act, "eta", float("nan"))),
            "mu": float(0.0 if store is None else store.mu),
            "journeys": {"training": training, "fresh": fresh, "training_seeds": [0, training - 1],
@@ -196,9 +200,9 @@ def run_robust_journeys(route: Route, p: VehicleParams | None = None, *, knots_m
     return res
 
 
-def _curve(train: RobustJourneyProblem, check, qs, beta, solver, family, said) -> list:
+def _curve(train: RobustJourneyProblem, check, qs, beta, solver, family, said, say, callbacks) -> list:
     """Per Q the family, single and scheduled designs at the bound (trained on ``train``'s sets, checked on
-    ``check``) and their comparison; ``said`` is given each row."""
+    ``check``) and their comparison; ``said`` is given each row, ``say`` a line before each design."""
     curve, starts = [], {}
     for q in qs:
         prob = RobustJourneyProblem(train.sets, q, beta, train.labels)
@@ -206,7 +210,8 @@ def _curve(train: RobustJourneyProblem, check, qs, beta, solver, family, said) -
         for key, sub in (("family", family_design(prob)), ("single", tied_design(prob)), ("scheduled", prob)):
             # each design starts from its previous Q's optimum; the schedule from this Q's single design
             x0 = starts.get("single_host") if key == "scheduled" else starts.get(key)
-            row["designs"][key], x = _robust_row(sub, solver, check, q, x0)
+            say(f"Q {q:g}: the {key} design at the bound")
+            row["designs"][key], x = _robust_row(sub, solver, check, q, x0, callbacks)
             if x is not None:
                 starts[key] = x
                 if key == "single":
@@ -217,11 +222,11 @@ def _curve(train: RobustJourneyProblem, check, qs, beta, solver, family, said) -
     return curve
 
 
-def _robust_row(problem, solver, check, q, x0) -> tuple:
+def _robust_row(problem, solver, check, q, x0, callbacks=()) -> tuple:
     """(row, x): design ``problem`` trained (its chance block, mean training y_ca) and checked on the fresh
     journeys ``check``; x None where the optimiser failed."""
     try:
-        r = optimize(problem, solver, x0=x0)
+        r = optimize(problem, solver, x0=x0, callbacks=callbacks)
     except (OptimizationError, FloatingPointError) as e:
         return {"schedule": None, "message": str(e)}, None
     rep = problem.report(r.x)
