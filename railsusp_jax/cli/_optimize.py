@@ -14,7 +14,7 @@ from ..design._journey import JOURNEY_FTOL
 from ..model import ActuatorParams, dump_config
 from ..studies import (run_codesign, run_design_map, run_ensemble, run_journey_design, run_robust_journeys,
                        run_spectral_design)
-from ..studies._robust_journey import curve_table
+from ..studies._robust_journey import curve_table, default_knots
 from ..studies._ensemble import TrackClass
 from ..track import BUNDLED, PSD_NAMES, load_route, resolve_track
 from .._fileio import atomic_write_text
@@ -572,8 +572,7 @@ def _robust(args, p, route) -> int:
         raise ValueError(f"--speed-levels: 1..9 (each level compiles its own program), got {args.speed_levels}")
     if args.worst_segment:
         raise ValueError("--robust and --worst-segment: one at a time (the robust objective is the mean journey y_ca)")
-    speeds = sorted({s.speed for s in route.segments})
-    knots = parse_knots(args.schedule, route) if args.schedule is not None else tuple(sorted({speeds[0], speeds[-1]}))
+    knots = parse_knots(args.schedule, route) if args.schedule is not None else default_knots(route)
     base = DesignSpace.from_spec(args.vary, None, args.bounds, rho=weights(args))
     return _study(args, "robust journey design", lambda progress, annotate: run_robust_journeys(
         route, p, knots_m_s=knots, qs=qs, training=args.journeys, fresh=args.fresh, scatter=args.speed_scatter,

@@ -298,12 +298,17 @@ class JourneyProblem(AbstractProblem):
     def measures(self, x):
         """Per-segment measures (SI; stacked in running order) and the stability measures on the speed grid."""
         x = jnp.asarray(x)
+        loops, units, stability = self.closed_loops(x)
+        return {**self.segment_measures(x, loops, units, self.lines), **stability}
+
+    def closed_loops(self, x) -> tuple:
+        """(loops, settled strokes, stability): the closed loops and strokes per m/s^2 at the segment speeds
+        (one vmapped Riccati solve over them and the stability grid) and, on the grid, ``abscissa`` (1/s) and
+        ``min_damping``."""
         speeds = self.segment_speeds
-        loops, units = self.systems(x, speeds + list(self.stability_speeds))  # one vmapped Riccati solve for all
-        out = self.segment_measures(x, loops, units, self.lines)
-        out["abscissa"], damping = jax.vmap(stability_measures)(loops.A[len(speeds):])
-        out["min_damping"] = jnp.min(damping)
-        return out
+        loops, units = self.systems(x, speeds + list(self.stability_speeds))
+        abscissa, damping = jax.vmap(stability_measures)(loops.A[len(speeds):])
+        return loops, units, {"abscissa": abscissa, "min_damping": jnp.min(damping)}
 
     def segment_measures(self, x, loops, units, lines) -> dict:
         """The segments' measures (stacked in running order) on the route's ``lines`` (one joined line per run)

@@ -27,7 +27,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._programs import Program
-from ..metrics import stability_measures
 from ..track import Route
 from ._chance import DEFAULT_BETA, MIN_NORMAL_REALISATIONS, normal_tail_check, tolerance_factor
 from ._journey import JourneyProblem
@@ -99,13 +98,11 @@ def journey_vectors(prob: JourneyProblem, x, lines):
     """(rows (journeys, 2 + len(c)): [ride, c..., E+ + |E-|] per journey (ride in mm/s^2 as ``prob``'s objective,
     c its constraints, the journey's work throughput in J), the per-journey measures) of journeys of ``prob``'s
     layout whose lines ``lines`` carry a leading journey axis."""
-    loops, units = prob.systems(x, prob.segment_speeds + list(prob.stability_speeds))
+    loops, units, stability = prob.closed_loops(x)
     m = jax.vmap(lambda ls: prob.segment_measures(x, loops, units, ls))(lines)
-    abscissa, damping = jax.vmap(stability_measures)(loops.A[len(prob.segment_speeds):])
 
     def one(mj):
-        mj = dict(mj, abscissa=abscissa, min_damping=jnp.min(damping))
-        f, c = prob.from_measures(mj)
+        f, c = prob.from_measures({**mj, **stability})
         return jnp.concatenate([f[None], c, jnp.sum(mj["W"] / mj["W_norm"])[None]])
 
     return jax.vmap(one)(m), m

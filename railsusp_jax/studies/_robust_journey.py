@@ -27,6 +27,7 @@ import scipy.optimize
 
 from .._outdir import writes_folder
 from ..design import SLSQP, AbstractSolver, IdealActuator, OptimizationError, ScheduleSpace, optimize
+from ..design._baselines import OnLine
 from ..design._journey import JOURNEY_FTOL, family_design, tied_design
 from ..design._robust_journey import RobustJourneyProblem, journey_sets
 from ..model import VehicleParams
@@ -90,20 +91,15 @@ def _summary(o: dict, q: float | None) -> dict:
 
 
 class FamilyOnFresh:
-    """K_o's family (rho4 alone, the same at every speed) on the fresh journeys: each ln rho4 evaluated once."""
+    """K_o's family (``family``: :func:`~railsusp_jax.design._journey.family_design` of the training problem, ln
+    rho4 its one coordinate) on the fresh journeys ``sets``: each ln rho4 evaluated once."""
 
-    def __init__(self, sets, space: ScheduleSpace):
-        self.sets, self.space, self.seen = sets, space, {}
-        self.rows = [i for i, n in enumerate(space.names) if n.split("@")[0] == "rho4"]
-
-    def x(self, d: float) -> np.ndarray:
-        x = np.asarray(self.space.x0(), dtype=float).copy()
-        x[self.rows] = d
-        return x
+    def __init__(self, sets, family):
+        self.sets, self.family, self.seen = sets, family, {}
 
     def outcome(self, d: float) -> dict:
         if d not in self.seen:
-            self.seen[d] = fresh_outcome(self.sets, self.x(d))
+            self.seen[d] = fresh_outcome(self.sets, self.family._host([d]))
         return self.seen[d]
 
     def curve(self) -> list:
@@ -116,18 +112,25 @@ class FamilyOnFresh:
         count-th smallest W); None where the bounds do not bracket it."""
         if count < 1:
             return None
-        i = self.rows[0]
-        lo_b, hi_b = (float(b[i]) for b in self.space.log_bounds())
-        d0 = float(self.space.x0()[i])
+        (lo_b,), (hi_b,) = self.family.space.log_bounds()
+        d0 = float(self.family.space.x0()[0])
         f = lambda d: float(np.sort(self.outcome(d)["W_J"])[count - 1] - SELF_POWERED_TOL_J)  # noqa: E731
         bracket = spending_bracket(f, d0, lo_b, hi_b)
         if bracket is None:
             return None
         d = scipy.optimize.brentq(f, *bracket, xtol=1e-5)
-        while f(d) > 0:  # brentq's end may sit a hair on the spending side
+        for _ in range(20):  # brentq's end may sit a hair on the spending side
+            if f(d) <= 0:
+                break
             d += 1e-5
         o = self.outcome(d)
         return {"rho4": float(np.exp(d)), **_summary(o, None)}
+
+
+def default_knots(route: Route) -> tuple:
+    """The robust schedule's default knots: the route's lowest and highest segment speed (m/s; one if equal)."""
+    speeds = sorted({s.speed for s in route.segments})
+    return tuple(sorted({speeds[0], speeds[-1]}))
 
 
 @writes_folder(entries=("robust_journeys.json",), what="robust journey design", finished="robust_journeys.json")
@@ -142,7 +145,7 @@ def run_robust_journeys(route: Route, p: VehicleParams | None = None, *, knots_m
 
     Arguments:
         route: the route (its segments' tracks define their classes).
-        p: the vehicle. knots_m_s: the schedule's knots (default the lowest and highest segment speeds).
+        p: the vehicle. knots_m_s: the schedule's knots (default :func:`default_knots`).
         qs: target shares. training, fresh: journeys (training >= 20: the tolerance bound's minimum).
         scatter, levels: the speed factors (:func:`speed_factors`). beta: 1 - confidence.
         actuator, store, limits, space: as :class:`~railsusp_jax.design.JourneyProblem` (default ideal eta 0.35).
@@ -164,8 +167,7 @@ def run_robust_journeys(route: Route, p: VehicleParams | None = None, *, knots_m
     """
     say, t0 = progress or (lambda s: None), time.time()
     p = p or VehicleParams()
-    speeds = sorted({s.speed for s in route.segments})
-    knots = tuple(knots_m_s) if knots_m_s is not None else (speeds[0], speeds[-1]) if len(speeds) > 1 else (speeds[0],)
+    knots = tuple(knots_m_s) if knots_m_s is not None else default_knots(route)
     sp = ScheduleSpace(space, knots)
     act = actuator or IdealActuator()
     say(f"{training} training and {fresh} fresh journeys of {route.name} at speed levels "
@@ -182,7 +184,7 @@ def run_robust_journeys(route: Route, p: VehicleParams | None = None, *, knots_m
     ko = _summary(fresh_outcome(check, sp.x0()), None)
     say(f"K_o at every speed on {fresh} fresh journeys: self-powered on {ko['self_powered']}, mean y_ca "
         f"{ko['mean_yca_mm_s2']:.3f} mm/s^2 ({time.time() - t0:.0f} s incl. compilation)")
-    family = FamilyOnFresh(check, sp)
+    family = FamilyOnFresh(check, family_design(train))
     curve = _curve(train, check, qs, beta, solver, family, lambda row: say(_curve_line(row, fresh, time.time() - t0)),
                    say, callbacks)
     res = {"route": route.name, "knots_m_s": list(knots), "eta": float(getattr(act, "eta", float("nan"))),
@@ -230,7 +232,7 @@ def _robust_row(problem, solver, check, q, x0, callbacks=()) -> tuple:
     except (OptimizationError, FloatingPointError) as e:
         return {"schedule": None, "message": str(e)}, None
     rep = problem.report(r.x)
-    xs = problem._host(r.x) if hasattr(problem, "_host") else r.x
+    xs = problem._host(r.x) if isinstance(problem, OnLine) else r.x
     return {"schedule": rep["schedule"], "message": r.message, "iterations": int(r.stats.iterations),
             "max_violation": float(r.max_violation),
             "training": {**rep["chance_constraint"], "mean_yca_mm_s2": rep["objective"]},
