@@ -18,8 +18,9 @@ def central_difference(f, x, k, rel_step=1e-4):
 KINK_STEPS = (1e-3, 1e-4, 1e-5, 1e-6)
 
 
-def fd_step_study(g, x0, steps=KINK_STEPS):
-    """Central differences of the scalar function g at x0 for each relative step: [(h_rel, fd)].
+def fd_step_study(g, x0, steps=KINK_STEPS, scalar=True):
+    """Central differences of the scalar function g at x0 for each relative step: [(h_rel, fd)]
+    (``scalar=False``: g returns an array, fd is the array of its central differences).
 
     The energies integrate max(p, 0) of sampled powers, so they are smooth only between the
     parameter values at which a sample of p crosses zero. A central difference whose interval
@@ -30,13 +31,37 @@ def fd_step_study(g, x0, steps=KINK_STEPS):
     out = []
     for hr in steps:
         h = hr * abs(x0)
-        out.append((hr, float((g(x0 + h) - g(x0 - h)) / (2 * h))))
+        fd = (g(x0 + h) - g(x0 - h)) / (2 * h)
+        out.append((hr, float(fd) if scalar else np.asarray(fd)))
     return out
 
 
 def best_fd_error(an, study, floor=0.0):
     """Smallest relative error of the study against the exact gradient ``an`` (with an absolute floor)."""
     return min(abs(an - fd) / (abs(fd) + floor) for _, fd in study)
+
+
+def problem_step_study(prob, x0, steps, entries=None) -> np.ndarray:
+    """Central differences of every row of ``prob.vector`` at ``x0`` along each design entry, for each step
+    (added to the entry: in the log design entries a relative change of the raw value): an array
+    (steps, entries, rows). Each point is one call of the problem's own compiled program
+    (``compiled_vector``, what the solvers call), all rows from that one call.
+
+    (A values-only program of ``prob.vector`` per point, or over all points in one ``lax.map`` or ``vmap``,
+    deadlocked XLA's CPU runtime on the robust journey problem - all threads idle in the executable, in an xdist
+    worker and in a plain process - so the study stays on the production programs.)"""
+    x0 = np.asarray(x0, dtype=float)
+    entries = list(range(x0.size)) if entries is None else list(entries)
+    points = []
+    for h in steps:
+        for k in entries:
+            for sign in (1.0, -1.0):
+                x = x0.copy()
+                x[k] += sign * h
+                points.append(x)
+    V = np.stack([np.asarray(prob.compiled_vector(x)) for x in points])
+    V = V.reshape(len(steps), len(entries), 2, -1)
+    return (V[:, :, 0] - V[:, :, 1]) / (2.0 * np.asarray(steps, dtype=float)[:, None, None])
 
 
 def cli_run(capsys, *args):

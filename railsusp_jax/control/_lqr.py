@@ -19,6 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._programs import Program
 from ..model import ActivePlant, VehicleParams, active_plant
 from ..model._config import RHO_INFO
 from ..model._params import check_fields, guard_fields, is_traced, value_repr
@@ -128,10 +129,11 @@ def lqr_design(p: VehicleParams | ActivePlant, weights=None) -> LQRSolution:
     return LQRSolution(K=K, S=S, plant=plant, weights=w)
 
 
-_design_jit = jax.jit(lqr_design)
+#: the design as one program (disk-cached from the CLI: a later process loads it instead of tracing the solver)
+_DESIGN = Program("lqr_design", lambda p, weights: lqr_design(p, weights))
 
 
 def lqr_design_checked(p: VehicleParams, weights=None, tol: float = 1e-8) -> tuple[LQRSolution, dict]:
     """Compiled :func:`lqr_design` plus host-side Riccati diagnostics; raises RiccatiError if untrustworthy."""
-    sol = _design_jit(p, OutputWeights.of(weights))
+    sol = _DESIGN(p, OutputWeights.of(weights))
     return sol, sol.check(tol)

@@ -23,24 +23,19 @@ import numpy as np
 from ..design import LEGACY_KEYS, SLSQP, AbstractSolver, CoDesignProblem, optimize
 from ..design._baselines import improvement_percent, paper_baselines
 from ..metrics import RIDE_KEYS
-from ..model import passive
 from ..track import BUNDLED
 from .._outdir import writes_folder
-from .._programs import Program
-from ..simulate import simulate
-from ._batch import summarise
+from ._batch import passive_study
 from ._report import atomic_write_text, save_json, save_figure, synthetic_note
 
 
-def _summary(prob, vprob, x_opt, x_paper):
+def _summary(prob, vprob, x_opt, x_paper) -> tuple:
+    """(per problem: the evaluations at the optimum and at the paper's design, per track of each problem: the
+    passive run's summary): the problems' own measures programs (compiled once per problem structure, shared
+    with the baselines and every other report of that structure) and the passive study program per track."""
     probs = (prob,) if vprob is None else (prob, vprob)
-    return ([(q.evaluation(x_opt), q.evaluation(x_paper)) for q in probs],
-            [summarise(simulate(passive(q.p), t)) for q in probs for t in q.tracks])
-
-
-#: the optimum and the paper's design (evaluations of the training and the validation problem) and the
-#: passive vehicle on every track: one compiled program
-_SUMMARY = Program("codesign_summary", _summary)
+    return ([(q.compiled_evaluation(x_opt), q.compiled_evaluation(x_paper)) for q in probs],
+            [passive_study(q.p, t) for q in probs for t in q.tracks])
 
 
 def _track_blocks(problem, vprob, r, x_paper, evaluations, passive_rides):
@@ -95,9 +90,8 @@ def run(problem: CoDesignProblem, solver: AbstractSolver | None = None, *, valid
     seconds = time.time() - t0
     space, validate = problem.space, list(validate or [])
     x_paper = space.x0()
-    # the optimum and the paper's design on the training and validation tracks in one compiled program
     vprob = eqx_replace_tracks(problem, validate) if validate else None
-    evaluations, pas = _SUMMARY(problem, vprob, np.asarray(r.x), np.asarray(x_paper))
+    evaluations, pas = _summary(problem, vprob, np.asarray(r.x), np.asarray(x_paper))
     all_tracks = tuple(problem.tracks) + tuple(validate)
     passive_rides = {t.name: {k: float(s[k]) * 1e3 for k in RIDE_KEYS} for t, s in zip(all_tracks, pas)}
     rep_opt, rep_paper, per_track, robustness = _track_blocks(problem, vprob, r, x_paper, evaluations,

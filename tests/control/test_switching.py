@@ -14,6 +14,7 @@ import scipy.integrate
 from railsusp_jax.control import SwitchingSettings, switching_system
 from railsusp_jax.metrics import ride_indices, switch_times
 from railsusp_jax.simulate import DiffraxSimulator, simulate, wheelset_inputs
+from tests._helpers import fd_step_study
 
 
 def _numpy_rhs(sysm, w_samples, dt):
@@ -202,8 +203,6 @@ def test_guard_holds_the_store_below_the_ceiling(params, section1):
 def test_guarded_gradients_match_finite_differences(params, short_track):
     """d(final storage, y_ca)/d(guard margin, E_th, rho4 of K_o) through the guarded loop (fixed steps on
     the sample grid: the discrete solution is smooth in the parameters), started near the ceiling."""
-    from tests._helpers import fd_step_study
-
     def f(th):
         s = SwitchingSettings(E_ini=-48.5, E_th=th["E_th"], guard_margin_J=th["margin"], mu=0.15)
         sysm = switching_system(params, weights_o=jnp.stack([0.01, 0.4, 0.01, th["rho4_o"]]), settings=s,
@@ -216,10 +215,12 @@ def test_guarded_gradients_match_finite_differences(params, short_track):
     J = jax.jit(jax.jacrev(f))(th0)
     f0 = fj(th0)
     for key in th0:
-        for out in ("W_final", "yca"):
-            def g(x, key=key, out=out):
-                return fj(dict(th0, **{key: jnp.asarray(x)}))[out]
-            study = fd_step_study(g, float(th0[key]), (1e-3, 1e-4, 1e-5, 1e-6))
+        def g(x, key=key):  # both outputs of one run, as an array
+            out = fj(dict(th0, **{key: jnp.asarray(x)}))
+            return np.array([float(out["W_final"]), float(out["yca"])])
+        studies = fd_step_study(g, float(th0[key]), (1e-3, 1e-4, 1e-5, 1e-6), scalar=False)
+        for i, out in enumerate(("W_final", "yca")):
+            study = [(hr, fd[i]) for hr, fd in studies]
             an = float(J[out][key])
             assert abs(an) > 0 or key != "margin", (key, out)
             ok = [abs(an - fd) <= 1e-4 * abs(fd) + 1e-12 * abs(float(f0[out])) / (hr * abs(float(th0[key])))

@@ -9,9 +9,13 @@ from railsusp_jax.design import IdealActuator, JourneyProblem, Limits, ScheduleS
 from railsusp_jax.design._chance import tolerance_factor
 from railsusp_jax.design._robust_journey import CHUNK, JourneySet, RobustJourneyProblem
 from railsusp_jax.track import Route, Segment
+from tests._helpers import problem_step_study
 
 #: steps of the step study in the log design entries (relative changes of the raw values)
 LOG_STEPS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
+#: the steps the test checks: the study's best step of every entry lies among them (each point costs one call of
+#: the Jacobian program that serves the problem's values)
+CHECK_STEPS = LOG_STEPS[1:4]
 #: journeys per speed level (two levels: 20, the tolerance bound's minimum; 10 = one full chunk and a padded one)
 PER_LEVEL = 10
 
@@ -105,23 +109,18 @@ def test_pooled_gradient_matches_central_differences(sets):
 
     The bound (mean + k sd of 20 work ratios) is curved more than the ride (the 1e-2 difference is off by up to
     1e-3); every entry's best step agrees to 1e-7 or better, round-off takes over below 1e-5. An entry passes
-    where its best step agrees to 1e-6 relative or to 1e-6 of its row's largest derivative.
+    where its best step of 1e-3, 1e-4, 1e-5 (``CHECK_STEPS``: the best of every entry of the study) agrees to 1e-6
+    relative or to 1e-6 of its row's largest derivative.
     """
     prob = RobustJourneyProblem([s for _, s in sets], 0.95)
     x0 = _x()
     _, J = prob.compiled_jacobian(x0)
-
-    def g(k, h):  # rows 0 and 1 of the vector at x0 + h e_k
-        x = x0.copy()
-        x[k] += h
-        return np.asarray(prob.compiled_vector(x))[:2]
-
+    fds = problem_step_study(prob, x0, CHECK_STEPS)  # (steps, entries, rows)
     for k, name in enumerate(SPACE.names):
-        fds = [(g(k, h) - g(k, -h)) / (2 * h) for h in LOG_STEPS]
         for row in (0, 1):  # 0: mean journey y_ca (mm/s^2), 1: the bound (scaled by 100)
             scale = np.max(np.abs(J[row]))
-            err = min(abs(J[row, k] - fd[row]) for fd in fds)
-            assert err <= 1e-6 * max(abs(J[row, k]), scale) and np.isfinite(J[row, k]), (row, name, J[row, k], fds)
+            err = np.min(np.abs(J[row, k] - fds[:, k, row]))
+            assert err <= 1e-6 * max(abs(J[row, k]), scale) and np.isfinite(J[row, k]), (row, name, J[row, k], fds[:, k, row])
 
 
 def test_bad_sets_are_refused(sets):
