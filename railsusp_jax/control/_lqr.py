@@ -130,10 +130,10 @@ def lqr_design(p: VehicleParams | ActivePlant, weights=None) -> LQRSolution:
 
 
 #: the design as one program (disk-cached from the CLI: a later process loads it instead of tracing the solver)
-_DESIGN = Program("lqr_design", lambda p, weights: lqr_design(p, weights))
+_DESIGN = Program("lqr_design", lambda p, weights: (lqr_design(p, weights), lqr_weights(_plant(p), weights)))
 
 
 def lqr_design_checked(p: VehicleParams, weights=None, tol: float = 1e-8) -> tuple[LQRSolution, dict]:
     """Compiled :func:`lqr_design` plus host-side Riccati diagnostics; raises RiccatiError if untrustworthy."""
-    sol = _DESIGN(p, OutputWeights.of(weights))
-    return sol, sol.check(tol)
+    sol, (A, B, Q, R, N) = _DESIGN(p, OutputWeights.of(weights))  # the weights from the program: no eager ops
+    return sol, check_riccati(*(np.asarray(v) for v in (A, B, Q, R, N)), np.asarray(sol.S), tol=tol)

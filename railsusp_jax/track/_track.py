@@ -51,7 +51,8 @@ class Track(eqx.Module):
 
     @property
     def length(self) -> float:
-        return float(self.distance[self.n_samples - 1] - self.distance[0])
+        d = np.asarray(self.distance)  # on the host: no eager JAX ops
+        return float(d[self.n_samples - 1] - d[0])
 
     def info(self) -> dict:
         y = np.asarray(self.lateral)[: self.n_samples]
