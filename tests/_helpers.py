@@ -64,6 +64,18 @@ def problem_step_study(prob, x0, steps, entries=None) -> np.ndarray:
     return (V[:, :, 0] - V[:, :, 1]) / (2.0 * np.asarray(steps, dtype=float)[:, None, None])
 
 
+def assert_rows_match_steps(J, fds, names, rows=(0, 1), rel=1e-6):
+    """Each entry k of each row's Jacobian ``J[row, k]`` is finite and its best central difference of ``fds``
+    (:func:`problem_step_study`) agrees to ``rel`` relative or to ``rel`` of the row's largest derivative."""
+    J = np.asarray(J)
+    for row in rows:
+        scale = np.max(np.abs(J[row]))
+        for k, name in enumerate(names):
+            err = np.min(np.abs(J[row, k] - fds[:, k, row]))
+            assert err <= rel * max(abs(J[row, k]), scale) and np.isfinite(J[row, k]), (row, name, J[row, k],
+                                                                                          fds[:, k, row])
+
+
 def cli_run(capsys, *args):
     """(exit status, stdout, stderr) of ``railsusp ARGS`` run in this process."""
     from railsusp_jax.cli import main

@@ -15,7 +15,6 @@ The gain is designed on the plant at the simulated speed.
 from __future__ import annotations
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 

@@ -12,7 +12,7 @@ from railsusp_jax.design import (ElectromechanicalActuator, IdealActuator, Journ
 from railsusp_jax.design._journey import family_design, tied_design
 from railsusp_jax.studies._journey import simulate_journey
 from railsusp_jax.track import Route, Segment, StoreWindow
-from tests._helpers import problem_step_study
+from tests._helpers import assert_rows_match_steps, problem_step_study
 
 #: steps of the step study in the log design entries (relative changes of the raw values)
 LOG_STEPS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
@@ -134,16 +134,13 @@ def test_gradients_match_central_differences(electromechanical):
     The energy and the ride are strongly curved in k_t and n (the 1e-2 difference is off by 50-180 %), the
     error falls like h^2 to its best step and rises with round-off below it. An entry passes where its best step
     of 1e-4, 1e-5, 1e-6 (``CHECK_STEPS``: the best of every entry of the study) agrees to 1e-6 relative, or to
-    1e-6 of its row's largest derivative (the ride's d/d log k_t is 200 times smaller than its d/d log rho4, and its best step stops at 2.2e-6 relative, 4.9e-8 mm/s^2 absolute)."""
+    1e-6 of its row's largest derivative (the ride's d/d log k_t is 200 times smaller than its d/d log rho4, and
+    its best step stops at 2.2e-6 relative, 4.9e-8 mm/s^2 absolute)."""
     prob = electromechanical
     x0 = np.asarray(prob.space.x0(), dtype=float)
     x0[prob.space.names.index("rho4@50")] += np.log(0.7)
     _, J = prob.compiled_jacobian(x0)
     J = np.asarray(J)
     assert prob.space.names == ("rho13@35", "rho4@35", "rho13@50", "rho4@50", "k_t", "n")
-    fds = problem_step_study(prob, x0, CHECK_STEPS)  # (steps, entries, rows)
-    for row in (0, 1):  # 0: journey y_ca (mm/s^2), 1: (journey W - budget) / 10 J
-        scale = np.max(np.abs(J[row]))
-        for k, name in enumerate(prob.space.names):
-            err = np.min(np.abs(J[row, k] - fds[:, k, row]))
-            assert err <= 1e-6 * max(abs(J[row, k]), scale) and np.isfinite(J[row, k]), (row, name, J[row, k], fds[:, k, row])
+    # rows 0: journey y_ca (mm/s^2), 1: (journey W - budget) / 10 J
+    assert_rows_match_steps(J, problem_step_study(prob, x0, CHECK_STEPS), prob.space.names)

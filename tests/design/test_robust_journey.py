@@ -9,7 +9,7 @@ from railsusp_jax.design import IdealActuator, JourneyProblem, Limits, ScheduleS
 from railsusp_jax.design._chance import tolerance_factor
 from railsusp_jax.design._robust_journey import CHUNK, JourneySet, RobustJourneyProblem
 from railsusp_jax.track import Route, Segment
-from tests._helpers import problem_step_study
+from tests._helpers import assert_rows_match_steps, problem_step_study
 
 #: steps of the step study in the log design entries (relative changes of the raw values)
 LOG_STEPS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
@@ -115,12 +115,8 @@ def test_pooled_gradient_matches_central_differences(sets):
     prob = RobustJourneyProblem([s for _, s in sets], 0.95)
     x0 = _x()
     _, J = prob.compiled_jacobian(x0)
-    fds = problem_step_study(prob, x0, CHECK_STEPS)  # (steps, entries, rows)
-    for k, name in enumerate(SPACE.names):
-        for row in (0, 1):  # 0: mean journey y_ca (mm/s^2), 1: the bound (scaled by 100)
-            scale = np.max(np.abs(J[row]))
-            err = np.min(np.abs(J[row, k] - fds[:, k, row]))
-            assert err <= 1e-6 * max(abs(J[row, k]), scale) and np.isfinite(J[row, k]), (row, name, J[row, k], fds[:, k, row])
+    # rows 0: mean journey y_ca (mm/s^2), 1: the bound (scaled by 100)
+    assert_rows_match_steps(J, problem_step_study(prob, x0, CHECK_STEPS), SPACE.names)
 
 
 def test_bad_sets_are_refused(sets):
